@@ -1,0 +1,18 @@
+add_library(liquefy_core SHARED
+  src/options.cpp src/scenario.cpp src/registry.cpp src/world.cpp src/output.cpp
+  src/simulation.cpp src/measure.cpp)
+target_include_directories(liquefy_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(liquefy_core
+  PUBLIC Boost::program_options Boost::filesystem spdlog::spdlog
+  PRIVATE liquefy_warnings ${CMAKE_DL_LIBS})
+target_compile_definitions(liquefy_core PRIVATE
+  LIQUEFY_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_FULL_LIBDIR}/liquefy/plugins")
+set_target_properties(liquefy_core PROPERTIES OUTPUT_NAME liquefy)
+
+add_executable(liquefy app/main.cpp)
+target_link_libraries(liquefy PRIVATE liquefy_core liquefy_warnings)
+set_target_properties(liquefy PROPERTIES BUILD_RPATH "$ORIGIN/../lib" INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
+install(TARGETS liquefy liquefy_core RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/liquefy DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -1,0 +1,136 @@
+// liquefy: the command-line host. Loads plugins, reads scenarios, runs them.
+#include <boost/program_options.hpp>
+#include <iostream>
+
+#include "liquefy/error.hpp"
+#include "liquefy/registry.hpp"
+#include "liquefy/scenario.hpp"
+#include "liquefy/simulation.hpp"
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+namespace po = boost::program_options;
+using namespace liquefy;
+
+static const char* kUsage = R"(usage:
+  liquefy run SCENARIO [--set section.key=value]... [--out DIR] [--force] [--quiet]
+  liquefy check SCENARIO [--set section.key=value]...
+  liquefy plugins
+  liquefy describe NAME        (a plugin name, or "run" for the framework's [run] keys)
+)";
+
+static void describe(const std::string& title, const std::string& description,
+                     const OptionSet& opts) {
+  std::cout << title << "\n  " << description << "\n\n";
+  std::size_t w = 8;
+  for (const auto& s : opts.specs()) w = std::max(w, s.name.size());
+  for (const auto& s : opts.specs()) {
+    std::string def = s.type == OptionType::String && s.default_value.empty() ? "\"\""
+                                                                             : s.default_value;
+    std::cout << "  " << s.name << std::string(w - s.name.size() + 2, ' ') << "= " << def;
+    if (!s.unit.empty()) std::cout << " [" << s.unit << "]";
+    std::cout << "  (" << to_string(s.type);
+    if (s.range.min || s.range.max) std::cout << ", " << s.range.describe();
+    if (!s.choices.empty()) {
+      std::cout << ", one of:";
+      for (const auto& c : s.choices) std::cout << " " << c;
+    }
+    std::cout << ")\n" << std::string(w + 4, ' ') << s.help << "\n";
+  }
+}
+
+static int cmd_plugins(const PluginRegistry& reg) {
+  std::size_t w = 4;
+  for (const auto& p : reg.plugins()) w = std::max(w, std::string(p.manifest->name).size());
+  for (Role r : {Role::Solid, Role::Contact, Role::Fluid, Role::Permeability, Role::Driver,
+                 Role::Initializer, Role::Diagnostic}) {
+    for (const auto& p : reg.plugins()) {
+      if (p.manifest->role != r) continue;
+      std::string name = p.manifest->name;
+      std::string role = to_string(r);
+      std::cout << name << std::string(w - name.size() + 2, ' ') << role
+                << std::string(13 - role.size(), ' ') << p.library.string() << "\n"
+                << std::string(w + 15, ' ') << p.manifest->description << "\n";
+    }
+  }
+  for (const auto& r : reg.rejected())
+    std::cout << "rejected: " << r.library.string() << ": " << r.reason << "\n";
+  if (reg.plugins().empty()) {
+    std::cout << "no plugins found; search path:";
+    for (const auto& d : reg.search_path()) std::cout << " " << d.string();
+    std::cout << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+int main(int argc, char** argv) {
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
+    std::cout << kUsage;
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string cmd = argv[1];
+  try {
+    PluginRegistry registry;
+    for (const auto& r : registry.rejected())
+      if (cmd != "plugins") spdlog::warn("ignored library {}: {}", r.library.string(), r.reason);
+    if (cmd == "plugins") return cmd_plugins(registry);
+    if (cmd == "describe") {
+      if (argc != 3) throw Error("describe takes one plugin name\n" + std::string(kUsage));
+      std::string name = argv[2];
+      if (name == "run") {
+        describe("[run] (framework)", "Time stepping, run length and outputs", run_options());
+        return 0;
+      }
+      const PluginEntry& e = registry.find(name);
+      describe(std::string(e.manifest->name) + " (" + to_string(e.manifest->role) + " plugin, " +
+                   e.library.filename().string() + ")",
+               e.manifest->description, e.options);
+      return 0;
+    }
+    if (cmd == "run" || cmd == "check") {
+      po::options_description opts("options");
+      opts.add_options()("scenario", po::value<std::string>(), "scenario file")(
+          "set", po::value<std::vector<std::string>>()->composing(), "section.key=value")(
+          "out", po::value<std::string>(), "run folder")("force", "replace an existing run folder")(
+          "quiet", "no progress lines");
+      po::positional_options_description pos;
+      pos.add("scenario", 1);
+      po::variables_map vm;
+      try {
+        po::store(po::command_line_parser(argc - 1, argv + 1).options(opts).positional(pos).run(),
+                  vm);
+      } catch (const po::error& e) {
+        throw Error(std::string(e.what()) + "\n" + kUsage);
+      }
+      if (!vm.count("scenario")) throw Error(cmd + " needs a SCENARIO file\n" + kUsage);
+      RunRequest req;
+      req.scenario = vm["scenario"].as<std::string>();
+      if (vm.count("set")) req.sets = vm["set"].as<std::vector<std::string>>();
+      if (vm.count("out")) req.out = vm["out"].as<std::string>();
+      req.force = vm.count("force") > 0;
+      req.quiet = vm.count("quiet") > 0;
+      if (cmd == "check") {
+        RawScenario raw = load_scenario(req.scenario);
+        apply_overrides(raw, req.sets);
+        ResolvedScenario resolved = resolve_scenario(raw, registry);
+        auto log = std::make_shared<spdlog::logger>(
+            "liquefy", std::make_shared<spdlog::sinks::stderr_color_sink_mt>());
+        Simulation sim(resolved, registry, log);
+        std::cout << sim.check_report();
+        return 0;
+      }
+      Summary s = run_scenario(req, registry);
+      return 0;
+    }
+    std::cerr << "liquefy: unknown command '" << cmd << "'\n" << kUsage;
+    return 2;
+  } catch (const Error& e) {
+    std::cerr << "liquefy: error: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "liquefy: internal error: " << e.what() << "\n";
+    return 3;
+  }
+}

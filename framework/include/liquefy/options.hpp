@@ -1,0 +1,105 @@
+#pragma once
+// Option declarations: each plugin declares its parameters once (name, type, default, unit,
+// range, help). The same declaration parses a scenario section (through Boost.Program_options),
+// validates it, prints `liquefy describe`, and generates the reference page in docs/.
+#include <boost/program_options/options_description.hpp>
+#include <map>
+#include <optional>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace liquefy {
+
+enum class OptionType { Real, Integer, Boolean, String };
+const char* to_string(OptionType t);
+
+struct Range {
+  std::optional<double> min, max;
+  bool min_exclusive = false, max_exclusive = false;
+  static Range positive() { return {0.0, std::nullopt, true, false}; }
+  static Range non_negative() { return {0.0, std::nullopt, false, false}; }
+  static Range at_least(double v) { return {v, std::nullopt, false, false}; }
+  static Range between(double a, double b) { return {a, b, false, false}; }
+  static Range fraction_open() { return {0.0, 1.0, true, true}; }  // (0, 1)
+  bool contains(double v) const;
+  std::string describe() const;  // "> 0", "in [0, 1]", ...
+};
+
+struct OptionSpec {
+  std::string name;
+  OptionType type = OptionType::Real;
+  std::string default_value;  // as written in a scenario file; empty string = "" for String
+  std::string unit;           // SI unit, "1" for dimensionless, "" for not a physical quantity
+  std::string help;
+  Range range;
+  std::vector<std::string> choices;  // String options: allowed values (empty = any)
+};
+
+// Builder used by plugins in their `declare` function.
+class OptionSet {
+ public:
+  OptionSet& real(std::string name, double def, std::string unit, std::string help,
+                  Range range = {});
+  OptionSet& integer(std::string name, long long def, std::string help, Range range = {});
+  OptionSet& boolean(std::string name, bool def, std::string help);
+  OptionSet& string(std::string name, std::string def, std::string help,
+                    std::vector<std::string> choices = {});
+  OptionSet& add(OptionSpec spec);
+
+  const std::vector<OptionSpec>& specs() const { return specs_; }
+  const OptionSpec* find(const std::string& name) const;
+  std::vector<std::string> names() const;
+  // The Program_options view of the same declaration (typed values with defaults).
+  boost::program_options::options_description description(const std::string& caption) const;
+
+ private:
+  std::vector<OptionSpec> specs_;
+};
+
+using Value = std::variant<double, long long, bool, std::string>;
+
+// Where a value came from, for error messages.
+struct Origin {
+  std::string file;  // scenario file, "command line" or "default"
+  int line = 0;      // 0 when unknown
+  std::string describe() const;
+};
+
+// The validated, typed parameters of one scenario section.
+class Params {
+ public:
+  Params() = default;
+  Params(std::string section, std::map<std::string, Value> values,
+         std::map<std::string, Origin> origins);
+
+  const std::string& section() const { return section_; }
+  double real(const std::string& key) const;
+  long long integer(const std::string& key) const;
+  bool boolean(const std::string& key) const;
+  const std::string& string(const std::string& key) const;
+  bool has(const std::string& key) const { return values_.count(key) != 0; }
+  bool is_default(const std::string& key) const;
+  const std::map<std::string, Value>& values() const { return values_; }
+  const Origin& origin(const std::string& key) const;
+
+  // Throws liquefy::Error naming the file, line, section, key and value: "<why>".
+  [[noreturn]] void fail(const std::string& key, const std::string& why) const;
+  // Throws unless a value is set and `pred` holds.
+  void require(bool ok, const std::string& key, const std::string& why) const {
+    if (!ok) fail(key, why);
+  }
+
+ private:
+  const Value& get(const std::string& key) const;
+  std::string section_;
+  std::map<std::string, Value> values_;
+  std::map<std::string, Origin> origins_;
+};
+
+std::string format_value(const Value& v);
+
+// Edit distance based "did you mean" helper; empty when nothing is close.
+std::string closest_match(const std::string& word, const std::vector<std::string>& candidates);
+
+}  // namespace liquefy

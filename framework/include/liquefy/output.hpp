@@ -1,0 +1,63 @@
+#pragma once
+// Run outputs: time series (CSV) and summary.json.
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace liquefy {
+
+// One CSV file; the framework writes the time column, a diagnostic declares its own columns.
+class TimeSeries {
+ public:
+  TimeSeries() = default;
+  explicit TimeSeries(std::filesystem::path file);
+  void columns(const std::vector<std::string>& names);  // once, at start
+  void row(double t, const std::vector<double>& values);
+  const std::vector<std::string>& names() const { return names_; }
+  std::size_t rows() const { return rows_; }
+  void flush();
+
+ private:
+  std::filesystem::path file_;
+  std::ofstream out_;
+  std::vector<std::string> names_;
+  std::size_t rows_ = 0;
+};
+
+// Ordered, nested key/value record written as JSON.
+class Summary {
+ public:
+  using Scalar = std::variant<double, long long, bool, std::string>;
+  void set(const std::string& key, Scalar v);  // "a.b.c" nests
+  void set(const std::string& key, const std::vector<double>& v);
+  std::string to_json() const;
+  void write(const std::filesystem::path& file) const;
+  const Scalar* get(const std::string& key) const;
+
+ private:
+  struct Item {
+    std::string key;
+    std::variant<Scalar, std::vector<double>> value;
+  };
+  std::vector<Item> items_;
+};
+
+// Text packing file: "# liquefy packing v1", "# width W", then "kind id x y r theta vx vy omega".
+// Also reads the 4-column "type x y radius" tables of ../shared/peers/lammps (1 free, 2 wall).
+struct PackingRow {
+  int kind;  // 0 free, 1 wall
+  double x, y, r, theta, vx, vy, omega;
+};
+struct Packing {
+  double width = 0;  // 0 when the file does not say
+  std::vector<PackingRow> rows;
+  std::vector<std::string> comments;
+};
+Packing read_packing(const std::filesystem::path& file);
+void write_packing(const std::filesystem::path& file, const struct World& w,
+                   const std::vector<std::string>& comments);
+
+}  // namespace liquefy

@@ -1,0 +1,51 @@
+#pragma once
+// The plugin ABI. Each plugin library exports two C symbols through Boost.DLL:
+//   int liquefy_plugin_abi();                          checked first, before anything else
+//   const liquefy::Manifest* liquefy_plugin_manifest(); name, role, description, options, factory
+// Bump kAbiVersion whenever Manifest, PluginContext or a role interface changes layout.
+#include <boost/config.hpp>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "liquefy/options.hpp"
+#include "liquefy/roles.hpp"
+
+namespace spdlog {
+class logger;
+}
+
+namespace liquefy {
+
+inline constexpr int kAbiVersion = 1;
+
+enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
+const char* to_string(Role r);
+std::optional<Role> role_from_section(const std::string& section);  // "diagnostic.x" -> Diagnostic
+
+// Handed to a factory: the host's logger for this plugin and where the scenario lives.
+struct PluginContext {
+  std::shared_ptr<spdlog::logger> log;
+  std::filesystem::path scenario_dir;  // relative paths in options resolve against it
+  std::string instance;                // the section name, e.g. "diagnostic.compaction"
+};
+
+struct Manifest {
+  int abi_version;
+  const char* name;
+  Role role;
+  const char* description;
+  void (*declare)(OptionSet& options);
+  std::unique_ptr<Plugin> (*create)(const Params& params, const PluginContext& ctx);
+};
+
+}  // namespace liquefy
+
+// Put once in a plugin's .cpp:  LIQUEFY_PLUGIN(name, Role::Solid, "description", declare, create)
+#define LIQUEFY_PLUGIN(NAME, ROLE, DESCRIPTION, DECLARE, CREATE)                           \
+  extern "C" BOOST_SYMBOL_EXPORT int liquefy_plugin_abi() { return ::liquefy::kAbiVersion; } \
+  extern "C" BOOST_SYMBOL_EXPORT const ::liquefy::Manifest* liquefy_plugin_manifest() {      \
+    static const ::liquefy::Manifest manifest{::liquefy::kAbiVersion, NAME, ROLE, DESCRIPTION, \
+                                              DECLARE, CREATE};                              \
+    return &manifest;                                                                        \
+  }

@@ -1,0 +1,122 @@
+#pragma once
+// The plugin roles: one abstract interface each. Hot loops dispatch once per batch: a contact
+// law sees every touching pair of a step in one call; the solid steps every grain in one call.
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "liquefy/contact_batch.hpp"
+#include "liquefy/world.hpp"
+
+namespace liquefy {
+
+class TimeSeries;
+class Summary;
+
+// Base of every plugin object. Its virtual destructor lives in liquefy_core so that type
+// information is shared between the host and every plugin library (dynamic_cast across them).
+class Plugin {
+ public:
+  virtual ~Plugin();
+};
+
+// ---------------------------------------------------------------- contact
+class ContactLaw : public Plugin {
+ public:
+  // Number of history values per neighbour pair (tangential spring, ...).
+  virtual int history_size() const = 0;
+  // Fills b.fn[c], b.ft[c] for c in [begin, end) and updates history. Must be thread-safe for
+  // disjoint ranges (the solid may call it from several threads on slices of one batch).
+  virtual void compute(ContactBatch& b, std::size_t begin, std::size_t end, double dt) const = 0;
+  // Called when a pair's (i, j) order is reversed across a neighbour-list rebuild.
+  virtual void flip_history(double* /*h*/) const {}
+  // Duration of a head-on collision of a pair with effective mass m_eff and radius r_eff [s].
+  virtual double collision_time(double m_eff, double r_eff) const = 0;
+  // sqrt(m / k) with the law's (effective) normal stiffness k: the unit of the time step rule.
+  virtual double stiffness_time(double m, double r) const = 0;
+  virtual double friction() const = 0;
+};
+
+// ---------------------------------------------------------------- solid
+struct SolidStats {
+  std::size_t pairs = 0;      // neighbour-list entries
+  std::size_t contacts = 0;   // touching pairs at the last force evaluation
+  std::size_t rebuilds = 0;   // neighbour-list rebuilds so far
+  double time_neighbours = 0, time_forces = 0, time_integrate = 0;  // accumulated wall time [s]
+};
+
+class SolidModel : public Plugin {
+ public:
+  virtual void setup(World& w, const ContactLaw& law) = 0;
+  // Velocity Verlet, split around the force evaluation so that the driver and the fluid act at
+  // the right moment: first_half = half kick + drift; second_half = half kick.
+  virtual void first_half(World& w, double dt) = 0;
+  virtual void compute_forces(World& w, double dt) = 0;
+  virtual void second_half(World& w, double dt) = 0;
+  virtual SolidStats stats() const = 0;
+  // The touching pairs of the last force evaluation (one batch per thread).
+  virtual const std::vector<ContactBatch>& contacts() const = 0;
+};
+
+// ---------------------------------------------------------------- fluid
+class FluidModel : public Plugin {
+ public:
+  virtual void setup(World& w) = 0;
+  // Advances the fluid to time t (dt since its last call) and writes w.fx_ext, w.fy_ext.
+  virtual void update(World& w, double t, double dt) = 0;
+  virtual void summarize(Summary&) const {}
+};
+
+// ---------------------------------------------------------------- driver
+struct DriveInfo {
+  double amplitude = 0;  // [m]
+  double omega = 0;      // angular frequency [rad/s]
+  double gamma = 0;      // normalised acceleration A omega^2 / g [1]
+  double start = 0;      // shaking starts [s]
+};
+
+class Driver : public Plugin {
+ public:
+  // Records the wall grains' reference positions.
+  virtual void setup(World& w) = 0;
+  // Sets wall grains' position and velocity at time t.
+  virtual void apply(World& w, double t) = 0;
+  virtual DriveInfo info() const = 0;
+};
+
+// ---------------------------------------------------------------- initializer
+struct GrainEstimate {
+  std::size_t free = 0, wall = 0;
+  double r_min = 0, r_max = 0, density = 0;
+};
+
+// What an initializer may ask of the host: advance the DEM (the scenario's solid and contact
+// law, no fluid, no diagnostics) with the wall moved by `wall_x(t)`, t from 0 within the stage.
+struct InitContext {
+  std::function<void(double duration, const std::function<double(double)>& wall_x)> advance;
+  std::function<double()> kinetic_energy;  // of the free grains [J]
+  double dt = 0;                           // the run's solid time step [s]
+};
+
+class Initializer : public Plugin {
+ public:
+  // What will be created, known before anything runs (for `liquefy check`).
+  virtual GrainEstimate estimate() const = 0;
+  virtual void initialize(World& w, InitContext& ctx) = 0;
+  virtual void summarize(Summary&) const {}
+};
+
+// ---------------------------------------------------------------- diagnostic
+// Life cycle (as OpenFOAM's function objects): start, execute (at the interval the framework
+// owns), end. Rows go to a time series the framework opened for this diagnostic.
+class Diagnostic : public Plugin {
+ public:
+  virtual void start(const World& w, TimeSeries& out) = 0;
+  virtual void execute(const World& w, const SolidModel& solid, TimeSeries& out) = 0;
+  virtual void end(const World& w, Summary& summary) = 0;
+};
+
+}  // namespace liquefy

@@ -1,0 +1,65 @@
+#pragma once
+// Scenario files: INI read by Boost.Program_options. One section per role instance
+// ([solid], [contact], [fluid], [driver], [initializer], [diagnostic.NAME], ...), a `plugin = NAME`
+// key selecting the implementation, SI units; [run] holds the framework's own keys.
+// `extends = base.ini` (top of the file, before any section) composes files; the command line
+// overrides any key with `--set section.key=value`.
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "liquefy/options.hpp"
+
+namespace liquefy {
+
+class PluginRegistry;
+struct PluginEntry;
+
+struct RawValue {
+  std::string text;
+  Origin origin;
+};
+
+struct RawScenario {
+  std::filesystem::path file;  // the top-level file
+  std::vector<std::filesystem::path> chain;  // the file and its bases, most derived first
+  // section -> key -> value, sections in first-seen order
+  std::vector<std::string> section_order;
+  std::map<std::string, std::map<std::string, RawValue>> sections;
+};
+
+// Reads a file and its `extends` chain. Throws liquefy::Error for a missing file, a syntax
+// error, a key given twice, or a cycle.
+RawScenario load_scenario(const std::filesystem::path& file);
+// Applies "section.key=value" overrides.
+void apply_overrides(RawScenario& s, const std::vector<std::string>& sets);
+
+struct ResolvedSection {
+  std::string name;                  // e.g. "diagnostic.compaction"
+  const PluginEntry* plugin = nullptr;  // null for [run]
+  Params params;
+};
+
+struct ResolvedScenario {
+  std::filesystem::path file;
+  std::vector<ResolvedSection> sections;
+  const ResolvedSection* find(const std::string& name) const;
+  std::vector<const ResolvedSection*> with_prefix(const std::string& prefix) const;
+  // Every key, defaults included, as an INI text that reproduces the run.
+  std::string to_ini() const;
+};
+
+// The framework's own [run] section.
+const OptionSet& run_options();
+
+// Validates every section against its plugin's declaration: unknown sections, plugins and keys
+// (with suggestions), wrong types, out-of-range values. Nothing is allocated or run.
+ResolvedScenario resolve_scenario(const RawScenario& raw, const PluginRegistry& registry);
+
+// Parses the values of one section against a declaration (used by resolve_scenario and tests).
+Params parse_section(const std::string& section, const OptionSet& options,
+                     const std::map<std::string, RawValue>& values,
+                     const std::filesystem::path& file);
+
+}  // namespace liquefy

@@ -1,0 +1,69 @@
+#pragma once
+// The scheduler: composes a simulation from a resolved scenario and runs it.
+//
+// Order within one solid step (t -> t + dt), documented in docs/user-guide.md:
+//   1. solid.first_half      half kick of free grains, drift of all grains
+//   2. driver.apply(t + dt)  wall grains to their prescribed position and velocity
+//   3. fluid.update          every `fluid.every` steps: grains -> fluid -> forces on grains
+//   4. solid.compute_forces  contacts (one batch call to the contact law), gravity, fluid force
+//   5. solid.second_half     half kick
+//   6. diagnostics           each at its own interval
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "liquefy/output.hpp"
+#include "liquefy/registry.hpp"
+#include "liquefy/scenario.hpp"
+
+namespace spdlog {
+class logger;
+}
+
+namespace liquefy {
+
+struct CheckFigures {
+  std::size_t free_grains = 0, wall_grains = 0;
+  double r_min = 0, r_max = 0, m_min = 0;
+  double collision_time = 0;  // smallest pair (two smallest free grains) [s]
+  double dt = 0, dt_ratio = 0;
+  bool dt_auto = false;
+  DriveInfo drive;
+  double frequency = 0, period = 0;
+  double duration = 0;
+  long long steps = 0;
+  double estimated_wall_s = 0;
+  double estimated_rate = 0;  // particle-steps/s assumed for the estimate
+};
+
+class Simulation {
+ public:
+  Simulation(const ResolvedScenario& scenario, const PluginRegistry& registry,
+             std::shared_ptr<spdlog::logger> log);
+  ~Simulation();
+
+  const CheckFigures& figures() const { return figures_; }
+  std::string check_report() const;
+  // Sends the host's and every plugin's log to this file too.
+  void log_to(const std::filesystem::path& file);
+  // Runs the scenario writing into run_dir (which must exist). Returns the summary.
+  Summary run(const std::filesystem::path& run_dir);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  CheckFigures figures_;
+};
+
+// The CLI's "run": creates the run folder (refusing to overwrite unless force), logs to it.
+struct RunRequest {
+  std::filesystem::path scenario;
+  std::vector<std::string> sets;
+  std::filesystem::path out;  // empty: runs/<scenario stem>
+  bool force = false;
+  bool quiet = false;  // no console progress
+};
+Summary run_scenario(const RunRequest& req, const PluginRegistry& registry);
+
+}  // namespace liquefy

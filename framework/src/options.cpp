@@ -1,0 +1,216 @@
+#include "liquefy/options.hpp"
+
+#include <algorithm>
+#include <boost/program_options/value_semantic.hpp>
+#include <cmath>
+#include <sstream>
+
+#include "liquefy/error.hpp"
+
+namespace po = boost::program_options;
+
+namespace liquefy {
+
+const char* to_string(OptionType t) {
+  switch (t) {
+    case OptionType::Real: return "real";
+    case OptionType::Integer: return "integer";
+    case OptionType::Boolean: return "boolean";
+    case OptionType::String: return "string";
+  }
+  return "?";
+}
+
+bool Range::contains(double v) const {
+  if (std::isnan(v)) return false;
+  if (min && (min_exclusive ? !(v > *min) : !(v >= *min))) return false;
+  if (max && (max_exclusive ? !(v < *max) : !(v <= *max))) return false;
+  return true;
+}
+
+static std::string num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+std::string Range::describe() const {
+  if (min && max)
+    return std::string(min_exclusive ? "in (" : "in [") + num(*min) + ", " + num(*max) +
+           (max_exclusive ? ")" : "]");
+  if (min) return std::string(min_exclusive ? "> " : ">= ") + num(*min);
+  if (max) return std::string(max_exclusive ? "< " : "<= ") + num(*max);
+  return "any";
+}
+
+static std::string fmt_real(double v) {
+  std::ostringstream s;
+  s.precision(12);
+  s << v;
+  return s.str();
+}
+
+OptionSet& OptionSet::add(OptionSpec spec) {
+  if (find(spec.name)) throw Error("option '" + spec.name + "' declared twice");
+  specs_.push_back(std::move(spec));
+  return *this;
+}
+
+OptionSet& OptionSet::real(std::string name, double def, std::string unit, std::string help,
+                           Range range) {
+  return add({std::move(name), OptionType::Real, fmt_real(def), std::move(unit), std::move(help),
+              range, {}});
+}
+OptionSet& OptionSet::integer(std::string name, long long def, std::string help, Range range) {
+  return add({std::move(name), OptionType::Integer, std::to_string(def), "", std::move(help),
+              range, {}});
+}
+OptionSet& OptionSet::boolean(std::string name, bool def, std::string help) {
+  return add({std::move(name), OptionType::Boolean, def ? "true" : "false", "", std::move(help),
+              {}, {}});
+}
+OptionSet& OptionSet::string(std::string name, std::string def, std::string help,
+                             std::vector<std::string> choices) {
+  return add({std::move(name), OptionType::String, std::move(def), "", std::move(help), {},
+              std::move(choices)});
+}
+
+const OptionSpec* OptionSet::find(const std::string& name) const {
+  for (const auto& s : specs_)
+    if (s.name == name) return &s;
+  return nullptr;
+}
+
+std::vector<std::string> OptionSet::names() const {
+  std::vector<std::string> n;
+  for (const auto& s : specs_) n.push_back(s.name);
+  return n;
+}
+
+po::options_description OptionSet::description(const std::string& caption) const {
+  po::options_description d(caption);
+  for (const auto& s : specs_) {
+    std::string help = s.help;
+    if (!s.unit.empty()) help += " [" + s.unit + "]";
+    switch (s.type) {
+      case OptionType::Real:
+        d.add_options()(s.name.c_str(),
+                        po::value<double>()->default_value(std::stod(s.default_value),
+                                                           s.default_value),
+                        help.c_str());
+        break;
+      case OptionType::Integer:
+        d.add_options()(s.name.c_str(),
+                        po::value<long long>()->default_value(std::stoll(s.default_value),
+                                                              s.default_value),
+                        help.c_str());
+        break;
+      case OptionType::Boolean:
+        d.add_options()(s.name.c_str(),
+                        po::value<bool>()->default_value(s.default_value == "true",
+                                                         s.default_value),
+                        help.c_str());
+        break;
+      case OptionType::String:
+        d.add_options()(s.name.c_str(), po::value<std::string>()->default_value(s.default_value),
+                        help.c_str());
+        break;
+    }
+  }
+  return d;
+}
+
+std::string Origin::describe() const {
+  if (line > 0) return file + ":" + std::to_string(line);
+  return file;
+}
+
+Params::Params(std::string section, std::map<std::string, Value> values,
+               std::map<std::string, Origin> origins)
+    : section_(std::move(section)), values_(std::move(values)), origins_(std::move(origins)) {}
+
+const Value& Params::get(const std::string& key) const {
+  auto it = values_.find(key);
+  if (it == values_.end())
+    throw Error("internal: [" + section_ + "] has no option '" + key + "' (undeclared)");
+  return it->second;
+}
+
+double Params::real(const std::string& key) const {
+  const auto& v = get(key);
+  if (auto* d = std::get_if<double>(&v)) return *d;
+  if (auto* i = std::get_if<long long>(&v)) return static_cast<double>(*i);
+  throw Error("internal: [" + section_ + "] " + key + " is not a real option");
+}
+long long Params::integer(const std::string& key) const {
+  const auto& v = get(key);
+  if (auto* i = std::get_if<long long>(&v)) return *i;
+  throw Error("internal: [" + section_ + "] " + key + " is not an integer option");
+}
+bool Params::boolean(const std::string& key) const {
+  const auto& v = get(key);
+  if (auto* b = std::get_if<bool>(&v)) return *b;
+  throw Error("internal: [" + section_ + "] " + key + " is not a boolean option");
+}
+const std::string& Params::string(const std::string& key) const {
+  const auto& v = get(key);
+  if (auto* s = std::get_if<std::string>(&v)) return *s;
+  throw Error("internal: [" + section_ + "] " + key + " is not a string option");
+}
+
+const Origin& Params::origin(const std::string& key) const {
+  static const Origin dflt{"default", 0};
+  auto it = origins_.find(key);
+  return it == origins_.end() ? dflt : it->second;
+}
+
+bool Params::is_default(const std::string& key) const {
+  return origin(key).file == "default";
+}
+
+std::string format_value(const Value& v) {
+  struct V {
+    std::string operator()(double d) const { return fmt_real(d); }
+    std::string operator()(long long i) const { return std::to_string(i); }
+    std::string operator()(bool b) const { return b ? "true" : "false"; }
+    std::string operator()(const std::string& s) const { return s; }
+  };
+  return std::visit(V{}, v);
+}
+
+void Params::fail(const std::string& key, const std::string& why) const {
+  std::string where = origin(key).describe();
+  std::string val = has(key) ? format_value(values_.at(key)) : "";
+  throw Error(where + ": [" + section_ + "] " + key + " = " + val + ": " + why);
+}
+
+static std::size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      std::size_t sub = prev[j - 1] + (std::tolower(a[i - 1]) == std::tolower(b[j - 1]) ? 0 : 1);
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, sub});
+    }
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+
+std::string closest_match(const std::string& word, const std::vector<std::string>& candidates) {
+  std::string best;
+  std::size_t best_d = std::max<std::size_t>(2, word.size() / 3) + 1;
+  for (const auto& c : candidates) {
+    std::size_t d = edit_distance(word, c);
+    bool prefix = c.rfind(word, 0) == 0 || word.rfind(c, 0) == 0;
+    if (prefix && word.size() >= 3) d = std::min<std::size_t>(d, 1);
+    if (d < best_d) {
+      best_d = d;
+      best = c;
+    }
+  }
+  return best;
+}
+
+}  // namespace liquefy

@@ -1,0 +1,229 @@
+#include "liquefy/output.hpp"
+
+#include <cmath>
+#include <functional>
+#include <iomanip>
+#include <sstream>
+
+#include "liquefy/error.hpp"
+#include "liquefy/world.hpp"
+
+namespace fs = std::filesystem;
+
+namespace liquefy {
+
+TimeSeries::TimeSeries(fs::path file) : file_(std::move(file)) {}
+
+void TimeSeries::columns(const std::vector<std::string>& names) {
+  names_ = names;
+  out_.open(file_);
+  if (!out_) throw Error(file_.string() + ": cannot open for writing");
+  out_ << "t";
+  for (const auto& n : names_) out_ << "," << n;
+  out_ << "\n";
+}
+
+void TimeSeries::row(double t, const std::vector<double>& values) {
+  if (!out_.is_open()) return;
+  if (values.size() != names_.size())
+    throw Error(file_.string() + ": row of " + std::to_string(values.size()) + " values for " +
+                std::to_string(names_.size()) + " columns");
+  out_ << std::setprecision(10) << t;
+  for (double v : values) out_ << "," << std::setprecision(10) << v;
+  out_ << "\n";
+  ++rows_;
+}
+
+void TimeSeries::flush() {
+  if (out_.is_open()) out_.flush();
+}
+
+// ------------------------------------------------------------------ summary
+
+void Summary::set(const std::string& key, Scalar v) {
+  for (auto& it : items_)
+    if (it.key == key) {
+      it.value = std::move(v);
+      return;
+    }
+  items_.push_back({key, std::move(v)});
+}
+
+void Summary::set(const std::string& key, const std::vector<double>& v) {
+  for (auto& it : items_)
+    if (it.key == key) {
+      it.value = v;
+      return;
+    }
+  items_.push_back({key, v});
+}
+
+const Summary::Scalar* Summary::get(const std::string& key) const {
+  for (const auto& it : items_)
+    if (it.key == key) return std::get_if<Scalar>(&it.value);
+  return nullptr;
+}
+
+static std::string json_string(const std::string& s) {
+  std::string o = "\"";
+  for (char c : s) {
+    switch (c) {
+      case '"': o += "\\\""; break;
+      case '\\': o += "\\\\"; break;
+      case '\n': o += "\\n"; break;
+      case '\t': o += "\\t"; break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", c);
+          o += buf;
+        } else {
+          o += c;
+        }
+    }
+  }
+  return o + "\"";
+}
+
+static std::string json_number(double d) {
+  if (!std::isfinite(d)) return "null";
+  std::ostringstream s;
+  s << std::setprecision(10) << d;
+  return s.str();
+}
+
+std::string Summary::to_json() const {
+  // Keys "a.b.c" become nested objects; items keep their insertion order.
+  struct Node {
+    std::vector<std::pair<std::string, Node>> children;
+    const Item* leaf = nullptr;
+    Node& child(const std::string& k) {
+      for (auto& [n, c] : children)
+        if (n == k) return c;
+      children.push_back({k, Node{}});
+      return children.back().second;
+    }
+  };
+  Node root;
+  for (const auto& it : items_) {
+    Node* n = &root;
+    std::stringstream ss(it.key);
+    std::string part;
+    while (std::getline(ss, part, '.')) n = &n->child(part);
+    n->leaf = &it;
+  }
+  std::ostringstream o;
+  std::function<void(const Node&, int)> emit = [&](const Node& n, int depth) {
+    if (n.leaf) {
+      if (auto* s = std::get_if<Scalar>(&n.leaf->value)) {
+        std::visit(
+            [&](const auto& v) {
+              using T = std::decay_t<decltype(v)>;
+              if constexpr (std::is_same_v<T, double>) o << json_number(v);
+              else if constexpr (std::is_same_v<T, long long>) o << v;
+              else if constexpr (std::is_same_v<T, bool>) o << (v ? "true" : "false");
+              else o << json_string(v);
+            },
+            *s);
+      } else {
+        const auto& vec = std::get<std::vector<double>>(n.leaf->value);
+        o << "[";
+        for (std::size_t i = 0; i < vec.size(); ++i) o << (i ? ", " : "") << json_number(vec[i]);
+        o << "]";
+      }
+      return;
+    }
+    std::string pad(static_cast<std::size_t>(2 * (depth + 1)), ' ');
+    o << "{\n";
+    for (std::size_t i = 0; i < n.children.size(); ++i) {
+      o << pad << json_string(n.children[i].first) << ": ";
+      emit(n.children[i].second, depth + 1);
+      o << (i + 1 < n.children.size() ? ",\n" : "\n");
+    }
+    o << std::string(static_cast<std::size_t>(2 * depth), ' ') << "}";
+  };
+  emit(root, 0);
+  o << "\n";
+  return o.str();
+}
+
+void Summary::write(const fs::path& file) const {
+  std::ofstream out(file);
+  if (!out) throw Error(file.string() + ": cannot open for writing");
+  out << to_json();
+}
+
+// ------------------------------------------------------------------ packings
+
+Packing read_packing(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw Error(file.string() + ": cannot open packing file (no such file or unreadable)");
+  Packing p;
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    auto b = line.find_first_not_of(" \t\r");
+    if (b == std::string::npos) continue;
+    if (line[b] == '#') {
+      p.comments.push_back(line.substr(b));
+      std::istringstream c(line.substr(b + 1));
+      std::string word;
+      c >> word;
+      if (word == "width") c >> p.width;
+      auto lpos = line.find("L=");  // the peers' header: "... L=0.8"
+      if (p.width == 0 && lpos != std::string::npos) p.width = std::atof(line.c_str() + lpos + 2);
+      continue;
+    }
+    std::istringstream s(line);
+    std::vector<double> v;
+    double d;
+    while (s >> d) v.push_back(d);
+    if (!s.eof())
+      throw Error(file.string() + ":" + std::to_string(n) + ": not a number in '" + line + "'");
+    PackingRow row{};
+    if (v.size() == 4) {  // type x y radius (peers' table: 1 free, 2 wall)
+      if (v[0] != 1 && v[0] != 2)
+        throw Error(file.string() + ":" + std::to_string(n) + ": type must be 1 (free) or 2 (wall)");
+      row.kind = v[0] == 2 ? 1 : 0;
+      row.x = v[1]; row.y = v[2]; row.r = v[3];
+    } else if (v.size() == 9) {  // kind id x y r theta vx vy omega (liquefy: 0 free, 1 wall)
+      if (v[0] != 0 && v[0] != 1)
+        throw Error(file.string() + ":" + std::to_string(n) + ": kind must be 0 (free) or 1 (wall)");
+      row.kind = static_cast<int>(v[0]);
+      row.x = v[2]; row.y = v[3]; row.r = v[4]; row.theta = v[5];
+      row.vx = v[6]; row.vy = v[7]; row.omega = v[8];
+    } else {
+      throw Error(file.string() + ":" + std::to_string(n) + ": expected 9 columns (kind id x y r " +
+                  "theta vx vy omega) or 4 (type x y radius), found " + std::to_string(v.size()));
+    }
+    if (!(row.r > 0))
+      throw Error(file.string() + ":" + std::to_string(n) + ": radius must be > 0");
+    p.rows.push_back(row);
+  }
+  if (p.rows.empty()) throw Error(file.string() + ": packing file holds no grains");
+  return p;
+}
+
+void write_packing(const fs::path& file, const World& w, const std::vector<std::string>& comments) {
+  if (fs::exists(file))
+    throw Error(file.string() + ": packing file exists; refusing to overwrite it");
+  fs::path tmp = file;
+  tmp += ".partial";
+  {
+    std::ofstream out(tmp);
+    if (!out) throw Error(file.string() + ": cannot open packing file for writing");
+    out << "# liquefy packing v1\n# width " << std::setprecision(17) << w.width << "\n";
+    for (const auto& c : comments) out << "# " << c << "\n";
+    out << "# kind(0 free,1 wall) id x y r theta vx vy omega   [SI]\n";
+    for (std::size_t i = 0; i < w.size(); ++i)
+      out << std::setprecision(15) << (w.kind[i] == GrainKind::Wall ? 1 : 0) << " " << w.id[i]
+          << " " << (w.kind[i] == GrainKind::Wall ? w.x_ref[i] : w.x[i]) << " "
+          << (w.kind[i] == GrainKind::Wall ? w.y_ref[i] : w.y[i]) << " " << w.r[i] << " " << w.theta[i] << " "
+          << w.vx[i] << " " << w.vy[i] << " " << w.omega[i] << "\n";
+    if (!out) throw Error(file.string() + ": write failed");
+  }
+  fs::rename(tmp, file);
+}
+
+}  // namespace liquefy

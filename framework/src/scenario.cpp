@@ -1,0 +1,342 @@
+#include "liquefy/scenario.hpp"
+
+#include <algorithm>
+#include <boost/program_options/parsers.hpp>
+#include <boost/program_options/variables_map.hpp>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "liquefy/error.hpp"
+#include "liquefy/plugin.hpp"
+#include "liquefy/registry.hpp"
+
+namespace po = boost::program_options;
+namespace fs = std::filesystem;
+
+namespace liquefy {
+
+const OptionSet& run_options() {
+  static const OptionSet set = [] {
+    OptionSet o;
+    o.string("title", "", "Free text describing the scenario")
+        .real("duration", 1.0, "s", "Simulated time after initialisation", Range::non_negative())
+        .real("dt", 0.0, "s", "Solid time step; 0 = automatic: dt_factor * sqrt(m_min / k_n)",
+              Range::non_negative())
+        .real("dt_factor", 0.1, "1", "Automatic time step as a fraction of sqrt(m_min / k_n)",
+              {0.0, 1.0, true, false})
+        .real("max_dt_ratio", 0.2, "1",
+              "Refuse time steps above this fraction of the smallest collision time",
+              {0.0, 0.63, true, false})
+        .real("gravity", 9.81, "m/s^2", "Gravitational acceleration (acts along -y)",
+              Range::non_negative())
+        .string("save_packing", "",
+                "Write the grains to this packing file after the run (relative to the run folder "
+                "unless absolute); empty = none")
+        .real("progress_interval", 10.0, "s", "Wall-clock seconds between progress lines",
+              Range::positive());
+    return o;
+  }();
+  return set;
+}
+
+// ------------------------------------------------------------------ loading
+
+namespace {
+
+std::string trim(const std::string& s) {
+  auto b = s.find_first_not_of(" \t\r");
+  if (b == std::string::npos) return "";
+  auto e = s.find_last_not_of(" \t\r");
+  return s.substr(b, e - b + 1);
+}
+
+// Line numbers of "section.key" in a file, and a syntax check with line numbers (Program_options
+// reports syntax errors without one).
+std::map<std::string, int> scan_lines(const fs::path& file, const std::string& text) {
+  std::map<std::string, int> lines;
+  std::istringstream in(text);
+  std::string line, section;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    std::string s = trim(line.substr(0, line.find('#')));
+    if (s.empty() || s[0] == ';') continue;
+    if (s.front() == '[') {
+      if (s.back() != ']' || s.size() < 3)
+        throw Error(file.string() + ":" + std::to_string(n) + ": malformed section header '" + s +
+                    "' (expected [name])");
+      section = trim(s.substr(1, s.size() - 2));
+      continue;
+    }
+    auto eq = s.find('=');
+    if (eq == std::string::npos || trim(s.substr(0, eq)).empty())
+      throw Error(file.string() + ":" + std::to_string(n) + ": expected 'key = value' or " +
+                  "'[section]', found '" + s + "'");
+    std::string key = trim(s.substr(0, eq));
+    std::string full = section.empty() ? key : section + "." + key;
+    if (lines.count(full))
+      throw Error(file.string() + ":" + std::to_string(n) + ": key '" + key + "' in [" + section +
+                  "] given twice (first on line " + std::to_string(lines[full]) + ")");
+    lines[full] = n;
+  }
+  return lines;
+}
+
+void load_into(const fs::path& file, RawScenario& out, std::vector<fs::path>& stack) {
+  fs::path canon = fs::weakly_canonical(file);
+  if (std::find(stack.begin(), stack.end(), canon) != stack.end())
+    throw Error(file.string() + ": 'extends' cycle: this file extends itself through its bases");
+  std::ifstream in(file);
+  if (!in) throw Error(file.string() + ": cannot open scenario file (no such file or unreadable)");
+  std::stringstream buf;
+  buf << in.rdbuf();
+  const std::string text = buf.str();
+  auto lines = scan_lines(file, text);
+
+  std::istringstream pin(text);
+  po::parsed_options parsed(nullptr);
+  try {
+    parsed = po::parse_config_file(pin, po::options_description(), /*allow_unregistered=*/true);
+  } catch (const po::error& e) {
+    throw Error(file.string() + ": " + e.what());
+  }
+  std::map<std::string, std::map<std::string, RawValue>> mine;
+  std::vector<std::string> order;
+  std::string base;
+  for (const auto& opt : parsed.options) {
+    const std::string& full = opt.string_key;
+    std::string value = opt.value.empty() ? "" : trim(opt.value.front());
+    auto dot = full.rfind('.');
+    std::string section = dot == std::string::npos ? "" : full.substr(0, dot);
+    std::string key = dot == std::string::npos ? full : full.substr(dot + 1);
+    int line = lines.count(full) ? lines[full] : 0;
+    if (section.empty()) {
+      if (key != "extends")
+        throw Error(file.string() + ":" + std::to_string(line) + ": key '" + key +
+                    "' outside any section (only 'extends = base.ini' may stand there)");
+      base = value;
+      continue;
+    }
+    if (!mine.count(section)) order.push_back(section);
+    mine[section][key] = RawValue{value, Origin{file.string(), line}};
+  }
+  // Sections without keys still count (e.g. a bare [diagnostic.x] is an error later).
+  if (!base.empty()) {
+    fs::path bp = fs::path(base).is_absolute() ? fs::path(base) : file.parent_path() / base;
+    if (!fs::exists(bp))
+      throw Error(file.string() + ":" + std::to_string(lines["extends"]) + ": extends = " + base +
+                  ": base scenario not found (looked for " + bp.string() + ")");
+    stack.push_back(canon);
+    load_into(bp, out, stack);
+    stack.pop_back();
+  }
+  out.chain.push_back(file);
+  for (const auto& s : order) {
+    if (!out.sections.count(s)) out.section_order.push_back(s);
+    auto& dst = out.sections[s];
+    // A derived file that picks another plugin for a section starts that section afresh: the
+    // base's keys belonged to the other plugin.
+    if (mine[s].count("plugin") && dst.count("plugin") && dst["plugin"].text != mine[s]["plugin"].text)
+      dst.clear();
+    for (auto& [k, v] : mine[s]) dst[k] = v;  // derived file overrides its base
+  }
+}
+
+}  // namespace
+
+RawScenario load_scenario(const fs::path& file) {
+  RawScenario s;
+  s.file = file;
+  std::vector<fs::path> stack;
+  load_into(file, s, stack);
+  std::reverse(s.chain.begin(), s.chain.end());
+  return s;
+}
+
+void apply_overrides(RawScenario& s, const std::vector<std::string>& sets) {
+  for (const auto& kv : sets) {
+    auto eq = kv.find('=');
+    std::string lhs = eq == std::string::npos ? "" : trim(kv.substr(0, eq));
+    auto dot = lhs.rfind('.');
+    if (eq == std::string::npos || dot == std::string::npos || dot == 0 || dot + 1 == lhs.size())
+      throw Error("--set " + kv + ": expected section.key=value (e.g. --set contact.kn=1e8)");
+    std::string section = lhs.substr(0, dot), key = lhs.substr(dot + 1);
+    if (!s.sections.count(section)) s.section_order.push_back(section);
+    auto& sec = s.sections[section];
+    const std::string value = trim(kv.substr(eq + 1));
+    if (key == "plugin" && sec.count("plugin") && sec["plugin"].text != value) {
+      // Swapping the plugin drops the file's keys of that section (they were the old plugin's);
+      // keys set on the command line stay.
+      for (auto it = sec.begin(); it != sec.end();)
+        it = it->second.origin.file == "command line" ? std::next(it) : sec.erase(it);
+    }
+    s.sections[section][key] = RawValue{trim(kv.substr(eq + 1)), Origin{"command line", 0}};
+  }
+}
+
+// ------------------------------------------------------------------ resolution
+
+Params parse_section(const std::string& section, const OptionSet& options,
+                     const std::map<std::string, RawValue>& values, const fs::path& file) {
+  std::map<std::string, Value> out;
+  std::map<std::string, Origin> origins;
+  for (const auto& [key, raw] : values) {
+    if (key == "plugin") continue;
+    const OptionSpec* spec = options.find(key);
+    if (!spec) {
+      std::string hint = closest_match(key, options.names());
+      std::string msg = raw.origin.describe() + ": [" + section + "] unknown key '" + key + "'";
+      if (!hint.empty()) msg += "; did you mean '" + hint + "'?";
+      msg += " Valid keys:";
+      for (const auto& n : options.names()) msg += " " + n;
+      throw Error(msg);
+    }
+  }
+  po::options_description desc = options.description(section);
+  for (const auto& spec : options.specs()) {
+    auto it = values.find(spec.name);
+    const bool given = it != values.end();
+    const std::string text = given ? it->second.text : spec.default_value;
+    Origin origin = given ? it->second.origin : Origin{"default", 0};
+    const std::string unit = spec.unit.empty() ? "" : " [" + spec.unit + "]";
+    auto bad = [&](const std::string& expected) -> Error {
+      return Error(origin.describe() + ": [" + section + "] " + spec.name + " = " + text +
+                   ": expected " + expected + unit);
+    };
+    // Program_options does the typed conversion, through the plugin's own declaration.
+    po::variables_map vm;
+    try {
+      po::parsed_options parsed(&desc);
+      po::option o;
+      o.string_key = spec.name;
+      o.value = {text};
+      o.original_tokens = {spec.name, text};
+      parsed.options.push_back(o);
+      po::store(parsed, vm);
+    } catch (const po::error&) {
+      switch (spec.type) {
+        case OptionType::Real: throw bad("a real number");
+        case OptionType::Integer: throw bad("an integer");
+        case OptionType::Boolean: throw bad("true or false");
+        case OptionType::String: throw bad("a string");
+      }
+    }
+    Value v;
+    switch (spec.type) {
+      case OptionType::Real: v = vm[spec.name].as<double>(); break;
+      case OptionType::Integer: v = vm[spec.name].as<long long>(); break;
+      case OptionType::Boolean: v = vm[spec.name].as<bool>(); break;
+      case OptionType::String: v = vm[spec.name].as<std::string>(); break;
+    }
+    if (spec.type == OptionType::Real || spec.type == OptionType::Integer) {
+      double d = spec.type == OptionType::Real ? std::get<double>(v)
+                                               : static_cast<double>(std::get<long long>(v));
+      if (!spec.range.contains(d)) throw bad("a value " + spec.range.describe());
+    }
+    if (spec.type == OptionType::String && !spec.choices.empty() &&
+        std::find(spec.choices.begin(), spec.choices.end(), std::get<std::string>(v)) ==
+            spec.choices.end()) {
+      std::string c;
+      for (const auto& ch : spec.choices) c += (c.empty() ? "" : ", ") + ch;
+      throw bad("one of: " + c);
+    }
+    out[spec.name] = v;
+    origins[spec.name] = origin;
+  }
+  (void)file;
+  return Params(section, std::move(out), std::move(origins));
+}
+
+const ResolvedSection* ResolvedScenario::find(const std::string& name) const {
+  for (const auto& s : sections)
+    if (s.name == name) return &s;
+  return nullptr;
+}
+
+std::vector<const ResolvedSection*> ResolvedScenario::with_prefix(const std::string& p) const {
+  std::vector<const ResolvedSection*> out;
+  for (const auto& s : sections)
+    if (s.name == p || s.name.rfind(p + ".", 0) == 0) out.push_back(&s);
+  return out;
+}
+
+std::string ResolvedScenario::to_ini() const {
+  std::ostringstream o;
+  o << "# Fully resolved scenario (every key, defaults included). Re-run with:\n"
+    << "#   liquefy run resolved.ini\n"
+    << "# Source: " << file.string() << "\n";
+  for (const auto& s : sections) {
+    o << "\n[" << s.name << "]\n";
+    if (s.plugin) o << "plugin = " << s.plugin->manifest->name << "\n";
+    const OptionSet& opts = s.plugin ? s.plugin->options : run_options();
+    for (const auto& spec : opts.specs()) {
+      o << spec.name << " = " << format_value(s.params.values().at(spec.name));
+      std::string note;
+      if (!spec.unit.empty()) note += "[" + spec.unit + "] ";
+      note += s.params.origin(spec.name).describe();
+      o << "    # " << note << "\n";
+    }
+  }
+  return o.str();
+}
+
+ResolvedScenario resolve_scenario(const RawScenario& raw, const PluginRegistry& registry) {
+  ResolvedScenario out;
+  out.file = raw.file;
+  const std::vector<std::string> known = {"run",    "solid",       "contact",   "fluid",
+                                          "driver", "initializer", "diagnostic"};
+  for (const auto& name : raw.section_order) {
+    const auto& values = raw.sections.at(name);
+    std::string where = values.empty() ? raw.file.string()
+                                       : values.begin()->second.origin.describe();
+    if (name == "run") {
+      if (values.count("plugin"))
+        throw Error(values.at("plugin").origin.describe() +
+                    ": [run] takes no 'plugin' key (it holds the framework's own settings)");
+      out.sections.push_back({name, nullptr, parse_section(name, run_options(), values, raw.file)});
+      continue;
+    }
+    auto role = role_from_section(name);
+    if (!role) {
+      std::string head = name.substr(0, name.find('.'));
+      std::string hint = closest_match(head, known);
+      std::string msg = where + ": unknown section [" + name + "]";
+      if (!hint.empty()) msg += "; did you mean [" + hint + (hint == "diagnostic" ? ".NAME" : "") + "]?";
+      msg += " Sections: [run] [solid] [contact] [fluid] [driver] [initializer] [diagnostic.NAME]";
+      throw Error(msg);
+    }
+    if (*role == Role::Diagnostic && name.find('.') == std::string::npos)
+      throw Error(where + ": diagnostics take a name: write [diagnostic.NAME], e.g. "
+                          "[diagnostic.compaction]");
+    auto pit = values.find("plugin");
+    if (pit == values.end() || pit->second.text.empty()) {
+      std::string valid;
+      for (const auto& n : registry.names(*role)) valid += " " + n;
+      throw Error(where + ": [" + name + "] needs 'plugin = NAME'; " + to_string(*role) +
+                  " plugins:" + (valid.empty() ? " (none found)" : valid));
+    }
+    const PluginEntry* entry = nullptr;
+    try {
+      entry = &registry.find(pit->second.text, *role);
+    } catch (const Error& e) {
+      throw Error(pit->second.origin.describe() + ": [" + name + "] plugin = " +
+                  pit->second.text + ": " + e.what());
+    }
+    out.sections.push_back({name, entry, parse_section(name, entry->options, values, raw.file)});
+  }
+  for (const char* required : {"solid", "contact", "initializer"}) {
+    if (!out.find(required)) {
+      std::string valid;
+      for (const auto& n : registry.names(*role_from_section(required))) valid += " " + n;
+      throw Error(raw.file.string() + ": missing section [" + required + "] (plugin =" + valid +
+                  ")");
+    }
+  }
+  if (!out.find("run"))
+    out.sections.insert(out.sections.begin(),
+                        {"run", nullptr, parse_section("run", run_options(), {}, raw.file)});
+  return out;
+}
+
+}  // namespace liquefy

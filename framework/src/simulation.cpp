@@ -1,0 +1,380 @@
+#include "liquefy/simulation.hpp"
+
+#include <spdlog/sinks/basic_file_sink.h>
+#include <spdlog/sinks/dist_sink.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "liquefy/error.hpp"
+
+namespace fs = std::filesystem;
+
+namespace liquefy {
+
+// Throughput assumed by `liquefy check` for its wall-time estimate: the single-thread figure
+// measured by bench/dem-throughput on the paper layer (docs/performance.md).
+static constexpr double kAssumedParticleStepsPerSecond = 3.0e7;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string hms(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "--:--:--";
+  long s = std::lround(seconds);
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%02ld:%02ld:%02ld", s / 3600, (s / 60) % 60, s % 60);
+  return buf;
+}
+
+}  // namespace
+
+struct Simulation::Impl {
+  const ResolvedScenario& scenario;
+  const PluginRegistry& registry;
+  std::shared_ptr<spdlog::logger> log;
+  std::shared_ptr<spdlog::sinks::dist_sink_mt> sinks;
+  const Params& run;
+
+  std::unique_ptr<SolidModel> solid;
+  std::unique_ptr<ContactLaw> law;
+  std::unique_ptr<FluidModel> fluid;
+  long long fluid_every = 1;
+  std::unique_ptr<Driver> driver;
+  std::unique_ptr<Initializer> init;
+  struct Diag {
+    std::string name;
+    std::unique_ptr<Diagnostic> obj;
+    double interval = 0;
+    long long every = 0;
+    double next = 0;
+    TimeSeries series;
+  };
+  std::vector<Diag> diags;
+
+  World world;
+  double dt = 0;
+  bool solid_ready = false;
+
+  Impl(const ResolvedScenario& s, const PluginRegistry& r, std::shared_ptr<spdlog::logger> l)
+      : scenario(s), registry(r), log(std::move(l)), run(s.find("run")->params) {
+    sinks = std::make_shared<spdlog::sinks::dist_sink_mt>();
+    for (auto& sink : log->sinks()) sinks->add_sink(sink);
+  }
+
+  template <class T>
+  std::unique_ptr<T> make(const ResolvedSection& sec) {
+    PluginContext ctx;
+    ctx.log = std::make_shared<spdlog::logger>(sec.name, sinks);
+    ctx.log->set_level(log->level());
+    ctx.scenario_dir = scenario.file.parent_path();
+    ctx.instance = sec.name;
+    return plugin_cast<T>(registry.create(*sec.plugin, sec.params, ctx),
+                          "[" + sec.name + "] " + sec.plugin->manifest->name);
+  }
+
+  void ensure_solid() {
+    if (solid_ready) return;
+    world.validate();
+    solid->setup(world, *law);
+    solid_ready = true;
+  }
+
+  // One velocity-Verlet step; wall kinematics from the driver (or an initializer's motion).
+  template <class Walls>
+  void step(Walls&& walls, bool with_fluid) {
+    solid->first_half(world, dt);
+    walls(world.time + dt);
+    if (with_fluid && fluid && (world.step + 1) % fluid_every == 0)
+      fluid->update(world, world.time + dt, dt * static_cast<double>(fluid_every));
+    solid->compute_forces(world, dt);
+    solid->second_half(world, dt);
+    world.time += dt;
+    ++world.step;
+  }
+};
+
+Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
+                       std::shared_ptr<spdlog::logger> log)
+    : impl_(std::make_unique<Impl>(s, r, std::move(log))) {
+  auto& I = *impl_;
+  I.law = I.make<ContactLaw>(*s.find("contact"));
+  I.solid = I.make<SolidModel>(*s.find("solid"));
+  I.init = I.make<Initializer>(*s.find("initializer"));
+  if (auto* f = s.find("fluid")) {
+    I.fluid = I.make<FluidModel>(*f);
+    I.fluid_every = f->params.integer("every");
+  }
+  if (auto* d = s.find("driver")) I.driver = I.make<Driver>(*d);
+  for (const auto* d : s.with_prefix("diagnostic")) {
+    Impl::Diag diag;
+    diag.name = d->name.substr(std::string("diagnostic.").size());
+    diag.obj = I.make<Diagnostic>(*d);
+    diag.interval = d->params.real("interval");
+    diag.every = d->params.integer("every");
+    I.diags.push_back(std::move(diag));
+  }
+
+  // Derived figures and the cross-field rule on the time step, before anything is allocated.
+  auto& F = figures_;
+  GrainEstimate est = I.init->estimate();
+  F.free_grains = est.free;
+  F.wall_grains = est.wall;
+  F.r_min = est.r_min;
+  F.r_max = est.r_max;
+  F.m_min = sphere_volume(est.r_min) * est.density;
+  // The shortest collision: two of the smallest free grains (a wall counts as infinite mass,
+  // which lengthens the contact).
+  F.collision_time = I.law->collision_time(0.5 * F.m_min, 0.5 * F.r_min);
+  F.dt_auto = I.run.real("dt") == 0.0;
+  F.dt = F.dt_auto ? I.run.real("dt_factor") * I.law->stiffness_time(F.m_min, F.r_min)
+                   : I.run.real("dt");
+  F.dt_ratio = F.dt / F.collision_time;
+  if (!(F.dt_ratio <= I.run.real("max_dt_ratio"))) {
+    std::ostringstream m;
+    m << "time step above the stable limit: dt = " << F.dt << " s is " << F.dt_ratio
+      << " of the smallest collision time " << F.collision_time << " s (at most "
+      << I.run.real("max_dt_ratio") << " allowed by [run] max_dt_ratio)";
+    I.run.fail(F.dt_auto ? "dt_factor" : "dt", m.str());
+  }
+  if (I.driver) F.drive = I.driver->info();
+  if (F.drive.omega > 0) {
+    F.frequency = F.drive.omega / (2 * M_PI);
+    F.period = 1.0 / F.frequency;
+  }
+  F.duration = I.run.real("duration");
+  F.steps = static_cast<long long>(std::ceil(F.duration / F.dt - 1e-9));
+  F.estimated_rate = kAssumedParticleStepsPerSecond;
+  F.estimated_wall_s = static_cast<double>(F.steps) * static_cast<double>(F.free_grains) /
+                       F.estimated_rate;
+  I.dt = F.dt;
+}
+
+Simulation::~Simulation() = default;
+
+void Simulation::log_to(const fs::path& file) {
+  auto sink = std::make_shared<spdlog::sinks::basic_file_sink_mt>(file.string());
+  impl_->log->sinks().push_back(sink);
+  impl_->sinks->add_sink(sink);
+}
+
+std::string Simulation::check_report() const {
+  const auto& F = figures_;
+  const auto& s = impl_->scenario;
+  std::ostringstream o;
+  o.precision(4);
+  o << "scenario        " << s.file.string() << "\n";
+  for (const auto& sec : s.sections)
+    if (sec.plugin)
+      o << "  [" << sec.name << "] " << sec.plugin->manifest->name << "  ("
+        << sec.plugin->library.filename().string() << ")\n";
+  o << "grains          " << F.free_grains << " free + " << F.wall_grains << " wall, radius "
+    << F.r_min << " .. " << F.r_max << " m, m_min = " << F.m_min << " kg\n";
+  o << "collision time  " << F.collision_time << " s (two smallest grains)\n";
+  o << "time step       " << F.dt << " s" << (F.dt_auto ? " (automatic)" : "") << ", dt/t_c = "
+    << F.dt_ratio << "\n";
+  if (F.drive.omega > 0)
+    o << "shaking         Gamma = " << F.drive.gamma << ", f = " << F.frequency
+      << " Hz, T = " << F.period << " s, A = " << F.drive.amplitude << " m\n";
+  else
+    o << "shaking         none\n";
+  o << "run length      " << F.duration << " s = " << F.steps << " steps";
+  if (F.period > 0) o << " = " << F.duration / F.period << " periods";
+  o << "\n";
+  o << "estimated wall  " << hms(F.estimated_wall_s) << " on one thread (at "
+    << F.estimated_rate << " particle-steps/s, excluding initialisation)\n";
+  o << "status          valid\n";
+  return o.str();
+}
+
+Summary Simulation::run(const fs::path& run_dir) {
+  auto& I = *impl_;
+  auto& w = I.world;
+  auto& log = *I.log;
+  Summary summary;
+  const auto& F = figures_;
+  summary.set("scenario", I.scenario.file.string());
+  summary.set("title", I.run.string("title"));
+  for (const auto& sec : I.scenario.sections)
+    if (sec.plugin) summary.set("plugins." + sec.name, std::string(sec.plugin->manifest->name));
+  summary.set("time_step_s", F.dt);
+  summary.set("collision_time_s", F.collision_time);
+  summary.set("dt_over_collision_time", F.dt_ratio);
+
+  w.gravity = -I.run.real("gravity");
+  auto wall_clock0 = Clock::now();
+
+  // ---- initialisation (may run preparation stages through ctx.advance) ----
+  InitContext ctx;
+  ctx.dt = I.dt;
+  ctx.advance = [&](double duration, const std::function<double(double)>& wall_x) {
+    I.ensure_solid();
+    const double t0 = w.time;
+    const long long n = static_cast<long long>(std::ceil(duration / I.dt - 1e-9));
+    const double h = I.dt;
+    auto walls = [&](double t) {
+      const double X = wall_x(t - t0);
+      const double V = (wall_x(t - t0 + h) - wall_x(t - t0 - h)) / (2 * h);
+      for (std::size_t i = 0; i < w.size(); ++i)
+        if (w.kind[i] == GrainKind::Wall) {
+          w.x[i] = w.x_ref[i] + X;
+          w.vx[i] = V;
+          w.y[i] = w.y_ref[i];
+          w.vy[i] = 0;
+        }
+    };
+    walls(w.time);
+    I.solid->compute_forces(w, I.dt);
+    for (long long k = 0; k < n; ++k) I.step(walls, false);
+  };
+  ctx.kinetic_energy = [&] {
+    double e = 0;
+    for (std::size_t i = 0; i < w.size(); ++i)
+      if (w.kind[i] == GrainKind::Free)
+        e += 0.5 * w.m[i] * (w.vx[i] * w.vx[i] + w.vy[i] * w.vy[i]) +
+             (w.inv_I[i] > 0 ? 0.5 * w.omega[i] * w.omega[i] / w.inv_I[i] : 0.0);
+    return e;
+  };
+  log.info("initialising with {}", I.scenario.find("initializer")->plugin->manifest->name);
+  I.init->initialize(w, ctx);
+  w.validate();
+  I.ensure_solid();
+  I.init->summarize(summary);
+  const double init_wall = std::chrono::duration<double>(Clock::now() - wall_clock0).count();
+  log.info("initialised {} grains ({} free) in {:.1f} s", w.size(), w.count(GrainKind::Free),
+           init_wall);
+
+  // ---- the run proper: time starts at 0 ----
+  w.time = 0;
+  w.step = 0;
+  w.viscous_damping = 0;
+  w.friction_scale = 1;
+  if (I.driver) I.driver->setup(w);
+  auto walls = [&](double t) {
+    if (I.driver) I.driver->apply(w, t);
+  };
+  if (I.fluid) I.fluid->setup(w);
+  walls(0.0);
+  if (I.fluid) I.fluid->update(w, 0.0, 0.0);
+  I.solid->compute_forces(w, I.dt);
+  for (auto& d : I.diags) {
+    d.series = TimeSeries(run_dir / (d.name + ".csv"));
+    d.obj->start(w, d.series);
+    d.obj->execute(w, *I.solid, d.series);
+    d.next = d.interval;
+  }
+
+  const long long steps = F.steps;
+  const double nfree = static_cast<double>(w.count(GrainKind::Free));
+  const double progress_every = I.run.real("progress_interval");
+  auto t_start = Clock::now();
+  auto t_last = t_start;
+  long long last_step = 0;
+  std::string status = "completed";
+  try {
+    for (long long k = 0; k < steps; ++k) {
+      I.step(walls, true);
+      for (auto& d : I.diags) {
+        bool due = d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * I.dt;
+        if (due) {
+          d.obj->execute(w, *I.solid, d.series);
+          if (d.every == 0)
+            while (d.next <= w.time + 0.5 * I.dt) d.next += d.interval;
+        }
+      }
+      if ((k & 1023) == 1023) {
+        auto now = Clock::now();
+        double since = std::chrono::duration<double>(now - t_last).count();
+        if (since >= progress_every) {
+          double rate = static_cast<double>(w.step - last_step) / since;
+          log.info("t = {:.4f} / {:.4f} s ({:.1f} %), {:.3g} steps/s, {:.3g} particle-steps/s, "
+                   "{} left",
+                   w.time, F.duration, 100.0 * static_cast<double>(k + 1) / static_cast<double>(steps),
+                   rate, rate * nfree, hms(static_cast<double>(steps - k - 1) / rate));
+          for (auto& d : I.diags) d.series.flush();
+          t_last = now;
+          last_step = w.step;
+        }
+      }
+    }
+  } catch (const std::exception& e) {
+    status = std::string("failed at t = ") + std::to_string(w.time) + " s: " + e.what();
+    log.error("{}", status);
+  }
+  const double run_wall = std::chrono::duration<double>(Clock::now() - t_start).count();
+
+  for (auto& d : I.diags) {
+    d.obj->end(w, summary);
+    d.series.flush();
+  }
+  if (I.fluid) I.fluid->summarize(summary);
+  if (F.drive.omega > 0) {
+    summary.set("drive.gamma", F.drive.gamma);
+    summary.set("drive.amplitude_m", F.drive.amplitude);
+    summary.set("drive.frequency_hz", F.frequency);
+    summary.set("drive.period_s", F.period);
+  }
+  const SolidStats st = I.solid->stats();
+  summary.set("status", status);
+  summary.set("grains.free", static_cast<long long>(w.count(GrainKind::Free)));
+  summary.set("grains.wall", static_cast<long long>(w.count(GrainKind::Wall)));
+  summary.set("run.simulated_s", w.time);
+  summary.set("run.steps", static_cast<long long>(w.step));
+  summary.set("performance.init_wall_s", init_wall);
+  summary.set("performance.run_wall_s", run_wall);
+  summary.set("performance.particle_steps_per_s",
+              run_wall > 0 ? nfree * static_cast<double>(w.step) / run_wall : 0.0);
+  summary.set("performance.neighbour_rebuilds", static_cast<long long>(st.rebuilds));
+  summary.set("performance.contacts_at_end", static_cast<long long>(st.contacts));
+
+  if (const std::string& sp = I.run.string("save_packing"); !sp.empty()) {
+    fs::path p = fs::path(sp).is_absolute() ? fs::path(sp) : run_dir / sp;
+    std::ostringstream c;
+    c << "written by liquefy run " << I.scenario.file.string() << " at t = " << w.time << " s";
+    write_packing(p, w, {c.str()});
+    summary.set("saved_packing", p.string());
+    log.info("packing saved to {}", p.string());
+  }
+  summary.write(run_dir / "summary.json");
+  if (status != "completed") throw Error(status + " (outputs up to then kept in " +
+                                         run_dir.string() + ")");
+  log.info("done: {} steps in {:.1f} s ({:.3g} particle-steps/s)", w.step, run_wall,
+           run_wall > 0 ? nfree * static_cast<double>(w.step) / run_wall : 0.0);
+  return summary;
+}
+
+Summary run_scenario(const RunRequest& req, const PluginRegistry& registry) {
+  auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
+  auto log = std::make_shared<spdlog::logger>("liquefy", console);
+  if (req.quiet) log->set_level(spdlog::level::warn);
+
+  RawScenario raw = load_scenario(req.scenario);
+  apply_overrides(raw, req.sets);
+  ResolvedScenario resolved = resolve_scenario(raw, registry);
+  Simulation sim(resolved, registry, log);  // validates everything before the folder exists
+
+  fs::path out = req.out.empty() ? fs::path("runs") / req.scenario.stem() : req.out;
+  if (fs::exists(out)) {
+    if (!req.force)
+      throw Error("run folder " + out.string() +
+                  " exists; pass --force to replace it or --out DIR to write elsewhere");
+    fs::remove_all(out);
+  }
+  fs::create_directories(out);
+  {
+    std::ofstream ini(out / "resolved.ini");
+    ini << resolved.to_ini();
+  }
+  sim.log_to(out / "log.txt");
+  log->info("run folder {}", out.string());
+  std::istringstream rep(sim.check_report());
+  for (std::string line; std::getline(rep, line);) log->info("{}", line);
+  return sim.run(out);
+}
+
+}  // namespace liquefy

@@ -1,0 +1,96 @@
+// linear-spring-dashpot — the paper's contact law (Sec. III A, Table I; physics.md §2).
+//
+//   normal      F_n = k_n delta + gamma m_eff d(delta)/dt      (gamma in 1/s)
+//               clipped at 0 by default, so a separating pair never attracts
+//   tangential  incremental spring: xi += v_t dt, F_t = -k_s xi, |F_t| <= mu F_n
+//               (slip rescales the spring: xi = -F_t / k_s); no tangential damping
+//
+// Parameters: kn [N/m], ks [N/m], gamma [1/s], mu [1], clip (bool).
+// Closed forms (physics.md §5): omega0^2 = k_n/m_eff, t_c = pi / sqrt(omega0^2 - gamma^2/4),
+// e = exp(-gamma t_c / 2) for the unclipped force; the clipped contact ends where the force
+// vanishes, tan(omega_d t) = -gamma omega_d / (omega0^2 - gamma^2/2).
+#include <cmath>
+#include <limits>
+
+#include "liquefy/plugin.hpp"
+
+namespace liquefy {
+namespace {
+
+class LinearSpringDashpot final : public ContactLaw {
+ public:
+  explicit LinearSpringDashpot(const Params& p)
+      : kn_(p.real("kn")), ks_(p.real("ks")), gamma_(p.real("gamma")), mu_(p.real("mu")),
+        clip_(p.boolean("clip")) {}
+
+  int history_size() const override { return 1; }
+
+  void compute(ContactBatch& b, std::size_t begin, std::size_t end, double dt) const override {
+    const double kn = kn_, ks = ks_, g = gamma_, mu = mu_ * b.friction_scale;
+    const double inv_ks = 1.0 / ks;
+    const double* __restrict ov = b.overlap.data();
+    const double* __restrict vn = b.vn.data();
+    const double* __restrict vt = b.vt.data();
+    const double* __restrict me = b.m_eff.data();
+    const std::uint32_t* __restrict slot = b.pair.data();
+    double* __restrict fn = b.fn.data();
+    double* __restrict ft = b.ft.data();
+    double* __restrict hist = b.hist;
+    const bool clip = clip_;
+    for (std::size_t c = begin; c < end; ++c) {
+      double f = kn * ov[c] + g * me[c] * vn[c];
+      if (clip) f = std::max(f, 0.0);
+      double& xi = hist[slot[c]];
+      xi += vt[c] * dt;
+      double t = -ks * xi;
+      const double lim = mu * std::max(f, 0.0);
+      if (std::abs(t) > lim) {
+        t = std::copysign(lim, t);
+        xi = -t * inv_ks;
+      }
+      fn[c] = f;
+      ft[c] = t;
+    }
+  }
+
+  double collision_time(double m, double) const override {
+    const double w0sq = kn_ / m;
+    const double wdsq = w0sq - 0.25 * gamma_ * gamma_;
+    if (wdsq <= 0) return std::numeric_limits<double>::infinity();  // overdamped
+    const double wd = std::sqrt(wdsq);
+    if (!clip_) return M_PI / wd;
+    // Force k delta + gamma m delta' vanishes at tan(wd t) = -gamma wd / (w0^2 - gamma^2/2).
+    double theta = std::atan2(-gamma_ * wd, w0sq - 0.5 * gamma_ * gamma_);
+    if (theta < 0) theta += 2 * M_PI;
+    return theta / wd;
+  }
+  double stiffness_time(double m, double) const override { return std::sqrt(m / kn_); }
+  double friction() const override { return mu_; }
+
+ private:
+  double kn_, ks_, gamma_, mu_;
+  bool clip_;
+};
+
+void declare(OptionSet& o) {
+  o.real("kn", 1e8, "N/m", "Normal spring stiffness k_n", Range::positive())
+      .real("ks", 2.64e8, "N/m", "Tangential spring stiffness k_s", Range::positive())
+      .real("gamma", 2.16e5, "1/s", "Normal damping rate (force = gamma m_eff d(delta)/dt)",
+            Range::non_negative())
+      .real("mu", 0.5, "1", "Coulomb friction coefficient", Range::non_negative())
+      .boolean("clip", true,
+               "Clip the normal force at 0 (no attraction while separating); false reproduces "
+               "LAMMPS gran/hooke/history");
+}
+
+std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
+  return std::make_unique<LinearSpringDashpot>(p);
+}
+
+}  // namespace
+}  // namespace liquefy
+
+LIQUEFY_PLUGIN("linear-spring-dashpot", ::liquefy::Role::Contact,
+               "Linear spring-dashpot normal force, incremental tangential spring, Coulomb limit "
+               "(the paper's law, Table I defaults)",
+               ::liquefy::declare, ::liquefy::create)

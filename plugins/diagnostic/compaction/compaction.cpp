@@ -1,0 +1,102 @@
+// compaction — mean 3D monolayer porosity of the layer and its change (paper Fig. 3):
+// phi(t), d phi / phi0 = (phi(t) - phi0) / phi0 with phi0 the value at t = 0, layer height,
+// kinetic energy (translation, rotation) and the mean coordination number of the free grains.
+// The porosity definition is liquefy::measure_layer (measure.hpp; docs/user-guide.md).
+// Parameters: column_width [m] (surface detection), average_window [s] (end-of-run mean).
+#include <cmath>
+#include <deque>
+
+#include "liquefy/measure.hpp"
+#include "liquefy/output.hpp"
+#include "liquefy/plugin.hpp"
+
+namespace liquefy {
+namespace {
+
+class Compaction final : public Diagnostic {
+ public:
+  explicit Compaction(const Params& p)
+      : column_(p.real("column_width")), window_(p.real("average_window")) {}
+
+  void start(const World&, TimeSeries& out) override {
+    out.columns({"phi", "dphi_rel", "height", "ke_translation", "ke_rotation", "coordination"});
+  }
+
+  void execute(const World& w, const SolidModel& solid, TimeSeries& out) override {
+    const LayerMeasure m = measure_layer(w, column_);
+    if (!have0_) {
+      phi0_ = m.porosity;
+      h0_ = m.height;
+      have0_ = true;
+    }
+    double ket = 0, ker = 0;
+    std::size_t nfree = 0;
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      if (w.kind[i] != GrainKind::Free) continue;
+      ++nfree;
+      ket += 0.5 * w.m[i] * (w.vx[i] * w.vx[i] + w.vy[i] * w.vy[i]);
+      ker += 0.5 * w.omega[i] * w.omega[i] / w.inv_I[i];
+    }
+    // each contact counts for both partners that are free grains
+    double ends = 0;
+    for (const auto& b : solid.contacts())
+      for (std::size_t c = 0; c < b.n; ++c)
+        ends += (w.kind[b.i[c]] == GrainKind::Free) + (w.kind[b.j[c]] == GrainKind::Free);
+    const double z = ends / static_cast<double>(nfree);
+    const double rel = (m.porosity - phi0_) / phi0_;
+    out.row(w.time, {m.porosity, rel, m.height, ket, ker, z});
+    samples_.push_back({w.time, m.porosity, rel, z});
+    last_ = m;
+  }
+
+  void end(const World& w, Summary& s) override {
+    s.set("compaction.phi0", phi0_);
+    s.set("compaction.height0_m", h0_);
+    s.set("compaction.phi_final", last_.porosity);
+    s.set("compaction.height_final_m", last_.height);
+    // Means over the last `average_window` seconds: one sample is noisy (surface roughness).
+    double sp = 0, sr = 0, sz = 0, minrel = 0;
+    std::size_t n = 0;
+    for (const auto& q : samples_) {
+      minrel = std::min(minrel, q.rel);
+      if (q.t >= w.time - window_) {
+        sp += q.phi; sr += q.rel; sz += q.z; ++n;
+      }
+    }
+    if (n > 0) {
+      s.set("compaction.phi_end_mean", sp / static_cast<double>(n));
+      s.set("compaction.dphi_rel_end_mean", sr / static_cast<double>(n));
+      s.set("compaction.coordination_end_mean", sz / static_cast<double>(n));
+    }
+    s.set("compaction.dphi_rel_min", minrel);
+    s.set("compaction.samples", static_cast<long long>(samples_.size()));
+  }
+
+ private:
+  struct Sample {
+    double t, phi, rel, z;
+  };
+  double column_, window_;
+  bool have0_ = false;
+  double phi0_ = 0, h0_ = 0;
+  LayerMeasure last_;
+  std::vector<Sample> samples_;
+};
+
+void declare(OptionSet& o) {
+  o.real("column_width", 0.02, "m", "Column width for the surface height (2 mean diameters)",
+         Range::positive())
+      .real("average_window", 0.2, "s", "Window for the end-of-run means in summary.json",
+            Range::positive());
+}
+
+std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
+  return std::make_unique<Compaction>(p);
+}
+
+}  // namespace
+}  // namespace liquefy
+
+LIQUEFY_PLUGIN("compaction", ::liquefy::Role::Diagnostic,
+               "Layer porosity, relative compaction, kinetic energy, coordination number",
+               ::liquefy::declare, ::liquefy::create)

@@ -1,0 +1,75 @@
+// sinusoid — horizontal shaking of the wall grains, X(t) = A sin(omega (t - start))
+// (paper Sec. III B). Give the amplitude A and either the frequency f or the normalised
+// acceleration Gamma = A omega^2 / g. No vertical motion. Outside [start, start + duration]
+// the wall rests at X = 0 (before) or at its last position (after).
+// Parameters: amplitude [m], frequency [Hz], gamma [1], g [m/s^2], start [s], duration [s].
+#include <cmath>
+
+#include "liquefy/error.hpp"
+#include "liquefy/plugin.hpp"
+
+namespace liquefy {
+namespace {
+
+class Sinusoid final : public Driver {
+ public:
+  explicit Sinusoid(const Params& p)
+      : A_(p.real("amplitude")), start_(p.real("start")), duration_(p.real("duration")) {
+    const double f = p.real("frequency"), G = p.real("gamma"), g = p.real("g");
+    if ((f > 0) == (G > 0))
+      p.fail(f > 0 ? "gamma" : "frequency",
+             "give exactly one of frequency or gamma (the other follows from A omega^2 / g)");
+    omega_ = f > 0 ? 2 * M_PI * f : std::sqrt(G * g / A_);
+    gamma_ = A_ * omega_ * omega_ / g;
+  }
+
+  void setup(World& w) override {
+    if (w.count(GrainKind::Wall) == 0)
+      throw Error("[driver] sinusoid: the scene has no wall grains to shake");
+  }
+
+  void apply(World& w, double t) override {
+    double s = t - start_;
+    double X = 0, V = 0;
+    if (s > 0) {
+      if (duration_ > 0 && s > duration_) s = duration_;
+      else V = A_ * omega_ * std::cos(omega_ * s);
+      X = A_ * std::sin(omega_ * s);
+    }
+    const std::size_t n = w.size();
+    for (std::size_t i = 0; i < n; ++i)
+      if (w.kind[i] == GrainKind::Wall) {
+        w.x[i] = w.x_ref[i] + X;
+        w.vx[i] = V;
+        w.y[i] = w.y_ref[i];
+        w.vy[i] = 0;
+      }
+  }
+
+  DriveInfo info() const override { return {A_, omega_, gamma_, start_}; }
+
+ private:
+  double A_, start_, duration_, omega_ = 0, gamma_ = 0;
+};
+
+void declare(OptionSet& o) {
+  o.real("amplitude", 0.0431e-2, "m", "Displacement amplitude A", Range::positive())
+      .real("frequency", 0.0, "Hz", "Frequency f (0: derive from gamma)", Range::non_negative())
+      .real("gamma", 0.0, "1", "Normalised acceleration A omega^2 / g (0: derive from frequency)",
+            Range::non_negative())
+      .real("g", 9.81, "m/s^2", "g used in Gamma = A omega^2 / g", Range::positive())
+      .real("start", 0.0, "s", "Time the shaking starts", Range::non_negative())
+      .real("duration", 0.0, "s", "How long it shakes (0: until the end of the run)",
+            Range::non_negative());
+}
+
+std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
+  return std::make_unique<Sinusoid>(p);
+}
+
+}  // namespace
+}  // namespace liquefy
+
+LIQUEFY_PLUGIN("sinusoid", ::liquefy::Role::Driver,
+               "Horizontal sinusoidal shaking of the wall grains from A and f or Gamma",
+               ::liquefy::declare, ::liquefy::create)

@@ -1,0 +1,78 @@
+// hpp — hydrostatic pore pressure (paper Sec. III B, "HPP" mode; physics.md §2).
+//
+//   F_buoyancy,i = V_imm,i rho_f |g|  (upward);  the dynamic term -grad P' V_i/(1 - phi) is absent.
+//
+// V_imm is the volume of the sphere below the fluid level (a spherical cap for grains that
+// straddle it). Parameters: rho_f [kg/m^3], level [m] (<= 0: the initial top of the highest
+// free grain, so that the layer starts fully immersed).
+#include <algorithm>
+#include <cmath>
+
+#include "liquefy/error.hpp"
+#include "liquefy/output.hpp"
+#include "liquefy/plugin.hpp"
+
+#include <spdlog/spdlog.h>
+
+namespace liquefy {
+namespace {
+
+class Hpp final : public FluidModel {
+ public:
+  Hpp(const Params& p, const PluginContext& ctx)
+      : rho_f_(p.real("rho_f")), level_(p.real("level")), log_(ctx.log) {}
+
+  void setup(World& w) override {
+    if (level_ <= 0) {
+      level_ = -1e300;
+      for (std::size_t i = 0; i < w.size(); ++i)
+        if (w.kind[i] == GrainKind::Free) level_ = std::max(level_, w.y[i] + w.r[i]);
+      log_->info("fluid level set to the top of the highest grain: {:.4f} m", level_);
+    }
+    double base = 1e300;
+    for (std::size_t i = 0; i < w.size(); ++i) base = std::min(base, w.y[i] - w.r[i]);
+    if (level_ < base)
+      throw Error("[fluid] hpp: level = " + std::to_string(level_) +
+                  " m lies below the grains' base (" + std::to_string(base) + " m)");
+  }
+
+  void update(World& w, double, double) override {
+    const double g = -w.gravity;
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      w.fx_ext[i] = 0;
+      if (w.kind[i] != GrainKind::Free) {
+        w.fy_ext[i] = 0;
+        continue;
+      }
+      const double r = w.r[i];
+      const double h = std::clamp(level_ - (w.y[i] - r), 0.0, 2 * r);  // submerged height
+      const double v = M_PI * h * h * (3 * r - h) / 3.0;
+      w.fy_ext[i] = rho_f_ * g * v;
+    }
+  }
+
+  void summarize(Summary& s) const override {
+    s.set("fluid.model", std::string("hpp"));
+    s.set("fluid.level_m", level_);
+  }
+
+ private:
+  double rho_f_, level_;
+  std::shared_ptr<spdlog::logger> log_;
+};
+
+void declare(OptionSet& o) {
+  o.real("rho_f", 1000.0, "kg/m^3", "Fluid density", Range::non_negative())
+      .real("level", 0.0, "m", "Fluid level; <= 0 puts it at the initial top of the grains");
+}
+
+std::unique_ptr<Plugin> create(const Params& p, const PluginContext& ctx) {
+  return std::make_unique<Hpp>(p, ctx);
+}
+
+}  // namespace
+}  // namespace liquefy
+
+LIQUEFY_PLUGIN("hpp", ::liquefy::Role::Fluid,
+               "Hydrostatic pore pressure: buoyancy of the immersed volume only",
+               ::liquefy::declare, ::liquefy::create)
