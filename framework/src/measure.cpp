@@ -44,6 +44,14 @@ LayerMeasure measure_layer(const World& w, double column_width, double base) {
   m.mean_diameter = dsum / static_cast<double>(nfree);
   for (std::size_t i = 0; i < w.size(); ++i) m.solid_volume += sphere_slab_volume(w.y[i], w.r[i], base, H);
   m.porosity = 1.0 - m.solid_volume / (L * m.height * m.mean_diameter);
+  const double d = m.mean_diameter, a = base + d, b = H - 2 * d;
+  if (b > a) {
+    double vb = 0;
+    for (std::size_t i = 0; i < w.size(); ++i) vb += sphere_slab_volume(w.y[i], w.r[i], a, b);
+    m.bulk_porosity = 1.0 - vb / (L * (b - a) * d);
+  } else {
+    m.bulk_porosity = m.porosity;
+  }
   return m;
 }
 

@@ -218,8 +218,7 @@ void write_packing(const fs::path& file, const World& w, const std::vector<std::
     out << "# kind(0 free,1 wall) id x y r theta vx vy omega   [SI]\n";
     for (std::size_t i = 0; i < w.size(); ++i)
       out << std::setprecision(15) << (w.kind[i] == GrainKind::Wall ? 1 : 0) << " " << w.id[i]
-          << " " << (w.kind[i] == GrainKind::Wall ? w.x_ref[i] : w.x[i]) << " "
-          << (w.kind[i] == GrainKind::Wall ? w.y_ref[i] : w.y[i]) << " " << w.r[i] << " " << w.theta[i] << " "
+          << " " << w.x[i] << " " << w.y[i] << " " << w.r[i] << " " << w.theta[i] << " "
           << w.vx[i] << " " << w.vy[i] << " " << w.omega[i] << "\n";
     if (!out) throw Error(file.string() + ": write failed");
   }

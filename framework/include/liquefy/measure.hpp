@@ -15,6 +15,9 @@ struct LayerMeasure {
   double porosity = 0;       // [1]
   double mean_diameter = 0;  // of the free grains [m]
   double solid_volume = 0;   // [m^3]
+  // The same porosity in the bulk window [base + d, base + H - 2 d]: without the rough surface
+  // and the wall's first row (the figure the paper's phi0 = 0.434 compares with; docs).
+  double bulk_porosity = 0;
 };
 
 LayerMeasure measure_layer(const World& w, double column_width, double base = 0.0);

@@ -47,6 +47,8 @@ class Summary {
 
 // Text packing file: "# liquefy packing v1", "# width W", then "kind id x y r theta vx vy omega".
 // Also reads the 4-column "type x y radius" tables of ../shared/peers/lammps (1 free, 2 wall).
+// Wall grains are written where they are: a loaded wall's drive reference is that position, so
+// a run restarted from a packing saved mid-shake has no jump.
 struct PackingRow {
   int kind;  // 0 free, 1 wall
   double x, y, r, theta, vx, vy, omega;

@@ -59,9 +59,9 @@ class LinearSpringDashpot final : public ContactLaw {
     if (wdsq <= 0) return std::numeric_limits<double>::infinity();  // overdamped
     const double wd = std::sqrt(wdsq);
     if (!clip_) return M_PI / wd;
-    // Force k delta + gamma m delta' vanishes at tan(wd t) = -gamma wd / (w0^2 - gamma^2/2).
-    double theta = std::atan2(-gamma_ * wd, w0sq - 0.5 * gamma_ * gamma_);
-    if (theta < 0) theta += 2 * M_PI;
+    // Force k delta + gamma m delta' vanishes where sin(wd t) (w0^2 - gamma^2/2) = -gamma wd
+    // cos(wd t): the first root with sin > 0, i.e. wd t in (0, pi).
+    const double theta = std::atan2(gamma_ * wd, -(w0sq - 0.5 * gamma_ * gamma_));
     return theta / wd;
   }
   double stiffness_time(double m, double) const override { return std::sqrt(m / kn_); }

@@ -19,13 +19,14 @@ class Compaction final : public Diagnostic {
       : column_(p.real("column_width")), window_(p.real("average_window")) {}
 
   void start(const World&, TimeSeries& out) override {
-    out.columns({"phi", "dphi_rel", "height", "ke_translation", "ke_rotation", "coordination"});
+    out.columns({"phi", "dphi_rel", "phi_bulk", "dphi_bulk_rel", "height", "ke_translation", "ke_rotation", "coordination"});
   }
 
   void execute(const World& w, const SolidModel& solid, TimeSeries& out) override {
     const LayerMeasure m = measure_layer(w, column_);
     if (!have0_) {
       phi0_ = m.porosity;
+      bulk0_ = m.bulk_porosity;
       h0_ = m.height;
       have0_ = true;
     }
@@ -44,28 +45,32 @@ class Compaction final : public Diagnostic {
         ends += (w.kind[b.i[c]] == GrainKind::Free) + (w.kind[b.j[c]] == GrainKind::Free);
     const double z = ends / static_cast<double>(nfree);
     const double rel = (m.porosity - phi0_) / phi0_;
-    out.row(w.time, {m.porosity, rel, m.height, ket, ker, z});
-    samples_.push_back({w.time, m.porosity, rel, z});
+    const double brel = (m.bulk_porosity - bulk0_) / bulk0_;
+    out.row(w.time, {m.porosity, rel, m.bulk_porosity, brel, m.height, ket, ker, z});
+    samples_.push_back({w.time, m.porosity, rel, brel, z});
     last_ = m;
   }
 
   void end(const World& w, Summary& s) override {
     s.set("compaction.phi0", phi0_);
+    s.set("compaction.phi0_bulk", bulk0_);
     s.set("compaction.height0_m", h0_);
     s.set("compaction.phi_final", last_.porosity);
+    s.set("compaction.phi_bulk_final", last_.bulk_porosity);
     s.set("compaction.height_final_m", last_.height);
     // Means over the last `average_window` seconds: one sample is noisy (surface roughness).
-    double sp = 0, sr = 0, sz = 0, minrel = 0;
+    double sp = 0, sr = 0, sb = 0, sz = 0, minrel = 0;
     std::size_t n = 0;
     for (const auto& q : samples_) {
       minrel = std::min(minrel, q.rel);
       if (q.t >= w.time - window_) {
-        sp += q.phi; sr += q.rel; sz += q.z; ++n;
+        sp += q.phi; sr += q.rel; sb += q.brel; sz += q.z; ++n;
       }
     }
     if (n > 0) {
       s.set("compaction.phi_end_mean", sp / static_cast<double>(n));
       s.set("compaction.dphi_rel_end_mean", sr / static_cast<double>(n));
+      s.set("compaction.dphi_bulk_rel_end_mean", sb / static_cast<double>(n));
       s.set("compaction.coordination_end_mean", sz / static_cast<double>(n));
     }
     s.set("compaction.dphi_rel_min", minrel);
@@ -74,11 +79,11 @@ class Compaction final : public Diagnostic {
 
  private:
   struct Sample {
-    double t, phi, rel, z;
+    double t, phi, rel, brel, z;
   };
   double column_, window_;
   bool have0_ = false;
-  double phi0_ = 0, h0_ = 0;
+  double phi0_ = 0, bulk0_ = 0, h0_ = 0;
   LayerMeasure last_;
   std::vector<Sample> samples_;
 };

@@ -83,27 +83,43 @@ class Sediment final : public Initializer {
     auto still = [](double) { return 0.0; };
     auto report = [&](const char* stage) {
       auto m = measure_layer(w, 2 * 0.5 * (p_.real("d_min") + p_.real("d_max")));
-      log_->info("{:8s} done: kinetic energy {:.3e} J, height {:.4f} m, porosity {:.4f}", stage,
-                 ctx.kinetic_energy(), m.height, m.porosity);
+      log_->info("{:8s} done: kinetic energy {:.3e} J, height {:.4f} m, porosity {:.4f} "
+                 "(bulk {:.4f})",
+                 stage, ctx.kinetic_energy(), m.height, m.porosity, m.bulk_porosity);
       return m;
     };
     w.viscous_damping = p_.real("damping");
     w.friction_scale = p_.real("deposit_friction");
-    ctx.advance(p_.real("deposit_time"), still);
+    // Deposit in chunks until the bed is at rest (kinetic energy per grain below rest_energy)
+    // or deposit_time is spent: restoring friction on a moving bed would freeze it loose.
+    const double chunk = 0.05, e_rest = p_.real("rest_energy") * static_cast<double>(free_.size());
+    double spent = 0;
+    while (spent < p_.real("deposit_time")) {
+      const double h = std::min(chunk, p_.real("deposit_time") - spent);
+      ctx.advance(h, still);
+      spent += h;
+      if (ctx.kinetic_energy() < e_rest) break;
+    }
     deposit_ = report("deposit");
+    log_->info("deposit took {:.2f} s of simulated time", spent);
     w.friction_scale = 1.0;
     ctx.advance(p_.real("settle_time"), still);
     settle_ = report("settle");
     w.viscous_damping = 0.0;
     const double A = p_.real("shake_amplitude"), G = p_.real("shake_gamma");
+    double X_end = 0;  // the wall rests where the shaking left it (no jump back to X = 0)
     if (G > 0 && p_.real("shake_time") > 0) {
-      const double om = std::sqrt(G * std::abs(g_full) / A);
-      ctx.advance(p_.real("shake_time"), [A, om](double t) { return A * std::sin(om * t); });
+      const double om = std::sqrt(G * std::abs(g_full) / A), T = p_.real("shake_time");
+      ctx.advance(T, [A, om](double s) { return A * std::sin(om * s); });
+      X_end = A * std::sin(om * T);
       report("shake");
     }
-    ctx.advance(p_.real("relax_time"), still);
+    ctx.advance(p_.real("relax_time"), [X_end](double) { return X_end; });
     final_ = report("relax");
-    for (std::size_t i = 0; i < w.size(); ++i) w.theta[i] = 0;
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      w.theta[i] = 0;
+      if (w.kind[i] == GrainKind::Wall) w.x_ref[i] = w.x[i];  // later drives start from here
+    }
     w.gravity = g_full;
   }
 
@@ -111,6 +127,7 @@ class Sediment final : public Initializer {
     s.set("packing.phi_after_deposit", deposit_.porosity);
     s.set("packing.phi_after_settle", settle_.porosity);
     s.set("packing.phi0", final_.porosity);
+    s.set("packing.phi0_bulk", final_.bulk_porosity);
     s.set("packing.height_m", final_.height);
   }
 
@@ -131,11 +148,15 @@ void declare(OptionSet& o) {
       .real("fluid_density", 1000.0, "kg/m^3",
             "Buoyancy during preparation as reduced gravity g (1 - rho_f / rho_s)",
             Range::non_negative())
-      .real("deposit_friction", 0.1, "1", "Friction scale while depositing (denser packing)",
+      .real("deposit_friction", 0.0, "1",
+            "Friction scale while depositing (0: frictionless deposit, the dense packing)",
             Range::between(0, 1))
-      .real("damping", 20.0, "1/s", "Global viscous damping while depositing and settling",
+      .real("damping", 5.0, "1/s", "Global viscous damping while depositing and settling",
             Range::non_negative())
-      .real("deposit_time", 0.5, "s", "Duration of the deposit stage", Range::non_negative())
+      .real("deposit_time", 2.0, "s", "Longest deposit stage (it ends once the bed is at rest)",
+            Range::non_negative())
+      .real("rest_energy", 1e-8, "J", "Kinetic energy per grain below which the deposit is at rest",
+            Range::positive())
       .real("settle_time", 0.1, "s", "Duration of the settle stage (full friction)",
             Range::non_negative())
       .real("shake_gamma", 0.042, "1", "Gentle shaking: Gamma (0 = no shaking)",

@@ -1,0 +1,68 @@
+#pragma once
+// Shared helpers for the tests: the plugin registry (the build tree's plugins, loaded the same
+// way the CLI loads them) and small factories that build plugin objects from key/value maps.
+#include <map>
+#include <memory>
+#include <string>
+
+#include "liquefy/registry.hpp"
+#include "liquefy/scenario.hpp"
+
+namespace liquefy::test {
+
+PluginRegistry& registry();
+
+// Creates plugin `name` with options `kv` (others at their defaults).
+template <class T>
+std::unique_ptr<T> make(const std::string& name, const std::map<std::string, std::string>& kv = {});
+
+std::unique_ptr<Plugin> make_plugin(const std::string& name,
+                                    const std::map<std::string, std::string>& kv);
+
+template <class T>
+std::unique_ptr<T> make(const std::string& name, const std::map<std::string, std::string>& kv) {
+  return plugin_cast<T>(make_plugin(name, kv), name);
+}
+
+// A number as a scenario value, exactly (std::to_string rounds to 6 decimals).
+std::string num(double v);
+// Path of a file under tests/data.
+std::string data(const std::string& file);
+// A fresh, empty temporary directory for one test.
+std::string temp_dir(const std::string& tag);
+// Writes text to a file (creating parents).
+void write_file(const std::string& path, const std::string& text);
+
+}  // namespace liquefy::test
+
+namespace liquefy::test {
+
+// A bare DEM: solid + contact law stepping a world, walls fixed, no fluid or driver.
+struct DemRig {
+  std::unique_ptr<ContactLaw> law;
+  std::unique_ptr<SolidModel> solid;
+  World w;
+  double dt = 0;
+  DemRig(const std::string& law_name, const std::map<std::string, std::string>& law_kv,
+         const std::map<std::string, std::string>& solid_kv = {})
+      : law(make<ContactLaw>(law_name, law_kv)), solid(make<SolidModel>("dem2d", solid_kv)) {}
+  void setup() {
+    solid->setup(w, *law);
+    solid->compute_forces(w, dt);
+  }
+  void step() {
+    solid->first_half(w, dt);
+    solid->compute_forces(w, dt);
+    solid->second_half(w, dt);
+    w.time += dt;
+    ++w.step;
+  }
+  // Index of the grain with this id (the solid reorders grains).
+  std::size_t index(std::int64_t id) const {
+    for (std::size_t i = 0; i < w.size(); ++i)
+      if (w.id[i] == id) return i;
+    return w.size();
+  }
+};
+
+}  // namespace liquefy::test

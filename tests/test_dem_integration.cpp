@@ -1,0 +1,202 @@
+// Time integration and contact bookkeeping of dem2d.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <random>
+
+#include "support.hpp"
+
+using namespace liquefy;
+using namespace liquefy::test;
+
+namespace {
+
+// A frictionless, undamped little gas of grains bouncing on a row of wall grains under gravity.
+// Total energy: kinetic (translation + rotation) + gravitational + elastic (k_n delta^2 / 2).
+double energy_drift(double dt, double duration) {
+  DemRig rig("linear-spring-dashpot", {{"gamma", "0"}, {"mu", "0"}, {"clip", "false"}});
+  World& w = rig.w;
+  w.width = 0.2;
+  w.gravity = -9.81;
+  for (int k = 0; k < 20; ++k) w.add_grain(GrainKind::Wall, 0.005 + 0.01 * k, 0.0, 0.005, 2640);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-0.1, 0.1);
+  for (int k = 0; k < 60; ++k) {  // 3 rows of 20, 1 mm gaps: collisions start at once
+    auto i = w.add_grain(GrainKind::Free, 0.01 * (k % 20) + 0.005 + 0.002 * (k / 20),
+                         0.0105 + 0.0095 * (k / 20), 0.0045, 2640);
+    w.vx[i] = u(rng);
+    w.vy[i] = u(rng);
+  }
+  rig.dt = dt;
+  auto E = [&] {
+    double e = 0;
+    for (std::size_t i = 0; i < w.size(); ++i)
+      if (w.kind[i] == GrainKind::Free)
+        e += 0.5 * w.m[i] * (w.vx[i] * w.vx[i] + w.vy[i] * w.vy[i]) -
+             w.m[i] * w.gravity * w.y[i] + 0.5 * w.omega[i] * w.omega[i] / w.inv_I[i];
+    for (const auto& b : rig.solid->contacts())
+      for (std::size_t c = 0; c < b.n; ++c) e += 0.5 * 1e8 * b.overlap[c] * b.overlap[c];
+    return e;
+  };
+  rig.setup();
+  const double e0 = E();
+  double ke0 = 0;
+  for (std::size_t i = 0; i < w.size(); ++i)
+    ke0 += 0.5 * w.m[i] * (w.vx[i] * w.vx[i] + w.vy[i] * w.vy[i]);
+  double worst = 0;
+  const long n = std::lround(duration / dt);
+  for (long k = 0; k < n; ++k) {
+    rig.step();
+    worst = std::max(worst, std::abs(E() - e0));
+  }
+  return worst / ke0;  // relative to the initial kinetic energy (the potential part is large)
+}
+
+}  // namespace
+
+TEST_CASE("undamped system: energy error shrinks as dt^2", "[dem][physics]") {
+  // Reference step: the paper's rule 0.1 sqrt(m_min / k_n) for these grains.
+  const double m = sphere_volume(0.0045) * 2640;
+  const double dt0 = 0.2 * std::sqrt(m / 1e8);
+  const double T = 0.005;  // ~100 contact events; longer runs decorrelate (the gas is chaotic)
+  const double e1 = energy_drift(dt0, T), e2 = energy_drift(dt0 / 2, T), e3 = energy_drift(dt0 / 4, T);
+  const double p1 = std::log2(e1 / e2), p2 = std::log2(e2 / e3);
+  INFO("max relative energy error: " << e1 << " " << e2 << " " << e3 << "; orders " << p1 << " " << p2);
+  // Velocity Verlet is second order; collisions (a kink in the force) keep it second order in
+  // the energy (measured 2.02 and 2.05 here). 1.8..2.3 allows for the finite number of contact
+  // events sampled; at violent speeds (1 m/s) the chaotic gas makes single samples scatter.
+  CHECK(p1 > 1.8);
+  CHECK(p1 < 2.3);
+  CHECK(p2 > 1.8);
+  CHECK(p2 < 2.3);
+  CHECK(e1 < 2e-3);
+}
+
+namespace {
+
+// One grain, rotation locked (to isolate sliding from rolling), resting under gravity on a huge
+// wall grain (locally flat), pushed sideways by a constant force f mu m g.
+struct SlideResult {
+  double velocity, displacement, accel, ft;
+  std::size_t rebuilds;
+};
+SlideResult slide(const std::string& law, double f, double skin, double duration = 0.02) {
+  DemRig rig(law, {}, {{"skin", num(skin)}});
+  World& w = rig.w;
+  w.width = 100.0;
+  w.gravity = -9.81;
+  const double R = 10.0, r = 0.005;
+  w.add_grain(GrainKind::Wall, 50.0, -R, R, 2640);
+  auto i = w.add_grain(GrainKind::Free, 50.0, r - 1e-7, r, 2640);
+  w.inv_I[i] = 0;
+  const double mu = rig.law->friction();
+  const double m = w.m[i];
+  rig.dt = 0.05 * rig.law->stiffness_time(m, r);
+  rig.setup();
+  // settle the normal contact first (no tangential load), with some damping
+  w.viscous_damping = 200;
+  for (int k = 0; k < 40000; ++k) rig.step();
+  w.viscous_damping = 0;
+  const std::size_t g = rig.index(1);
+  w.fx_ext[g] = f * mu * m * 9.81;
+  const double x0 = w.x[g];
+  const long n = std::lround(duration / rig.dt);
+  for (long k = 0; k < n; ++k) rig.step();
+  const std::size_t g2 = rig.index(1);
+  double ft = 0;
+  for (const auto& b : rig.solid->contacts())
+    for (std::size_t c = 0; c < b.n; ++c) ft = b.ft[c];
+  return {w.vx[g2], w.x[g2] - x0, w.vx[g2] / duration, ft, rig.solid->stats().rebuilds};
+}
+
+}  // namespace
+
+TEST_CASE("Coulomb threshold: sticks below mu F_n, slides above it", "[dem][physics]") {
+  for (const auto& law : registry().names(Role::Contact)) {
+    const double g = 9.81;
+    auto l = make<ContactLaw>(law);
+    const double mu = l->friction();
+    SECTION("law " + law) {
+      auto below = slide(law, 0.9, 1e-3);
+      auto above = slide(law, 1.5, 1e-3);
+      INFO(law << ": below v = " << below.velocity << " dx = " << below.displacement
+               << "; above a = " << above.accel);
+      // Sticking: only the elastic tangential deflection (micrometres), no drift.
+      CHECK(std::abs(below.velocity) < 1e-4);
+      CHECK(std::abs(below.displacement) < 1e-5);
+      // Sliding: a = (f - 1) mu g once the spring saturates (within 2 %: the initial elastic
+      // loading phase is a fraction of a millisecond out of 20 ms).
+      CHECK(above.accel == Approx(0.5 * mu * g).epsilon(0.02));
+    }
+  }
+}
+
+TEST_CASE("list rebuilds keep the tangential history", "[dem][history]") {
+  // A sticking grain under a sideways load (0.3 mu F_n: the undamped tangential spring swings
+  // between 0 and 0.6 mu F_n, never slipping). With a skin of 1e-9 m the list is rebuilt every
+  // step; the spring must survive each rebuild, so the tangential force matches the run with a
+  // 1 mm skin (no rebuild) to round-off. A dropped history would reset it to zero.
+  auto fixed = slide("linear-spring-dashpot", 0.3, 1e-3, 0.005);
+  auto rebuilt = slide("linear-spring-dashpot", 0.3, 1e-9, 0.005);
+  const double m = sphere_volume(0.005) * 2640, load = 0.3 * 0.5 * m * 9.81;
+  INFO("rebuilds " << rebuilt.rebuilds << " vs " << fixed.rebuilds << ", ft " << rebuilt.ft
+                   << " vs " << fixed.ft << ", load " << load);
+  CHECK(rebuilt.rebuilds > 10000);
+  CHECK(fixed.rebuilds < 5);
+  CHECK(std::abs(fixed.ft) > 0.05 * load);
+  CHECK(std::abs(fixed.ft) < 2.01 * load);
+  CHECK(rebuilt.ft == Approx(fixed.ft).epsilon(1e-6));
+  CHECK(std::abs(rebuilt.velocity) < 1e-3);
+}
+
+TEST_CASE("periodic crossing and rebuilds: same trajectory as without them", "[dem][history]") {
+  // A sheared cluster drifting across x = 0 in contact with each other. Run A uses a huge skin
+  // (one list, no rebuilds, no wrapping); run B a tiny skin (rebuilds, reorders and periodic
+  // wraps nearly every step). Contacts and history must be carried exactly: the two runs agree
+  // to round-off (1e-9 m after 4000 steps, far below the 1e-6 m overlaps).
+  auto run = [](double skin) {
+    DemRig rig("linear-spring-dashpot", {}, {{"skin", num(skin)}});
+    World& w = rig.w;
+    w.width = 0.3;
+    w.gravity = 0;
+    // a row of touching grains straddling x = 0 (periodic), pressed slightly, moving left,
+    // spinning so that every contact slides and sticks in turn
+    for (int k = 0; k < 6; ++k) {
+      double x = std::fmod(0.3 + (k - 3) * 0.0099 + 0.004, 0.3);
+      auto i = w.add_grain(GrainKind::Free, x, 0.1 + 0.0005 * (k % 2), 0.005, 2640);
+      w.vx[i] = -0.5;
+      w.vy[i] = 0.01 * (k % 2 ? 1 : -1);
+      w.omega[i] = (k % 2 ? 30.0 : -20.0);
+    }
+    rig.dt = 2e-7;
+    rig.setup();
+    std::size_t max_contacts = 0;
+    double hist_seen = 0;
+    for (int k = 0; k < 4000; ++k) {
+      rig.step();
+      std::size_t n = 0;
+      for (const auto& b : rig.solid->contacts()) {
+        n += b.n;
+        for (std::size_t c = 0; c < b.n; ++c) hist_seen = std::max(hist_seen, std::abs(b.ft[c]));
+      }
+      max_contacts = std::max(max_contacts, n);
+    }
+    std::vector<double> xs, ys;
+    for (std::int64_t id = 0; id < 6; ++id) {
+      auto i = rig.index(id);
+      xs.push_back(std::fmod(std::fmod(w.x[i], 0.3) + 0.3, 0.3));
+      ys.push_back(w.y[i]);
+    }
+    return std::tuple{xs, ys, rig.solid->stats().rebuilds, max_contacts, hist_seen};
+  };
+  auto [xa, ya, ra, ca, ha] = run(0.05);
+  auto [xb, yb, rb, cb, hb] = run(1e-9);
+  INFO("rebuilds A " << ra << ", B " << rb << "; contacts " << ca << " " << cb);
+  CHECK(ra <= 2);
+  CHECK(rb > 1000);
+  CHECK(ca >= 3);
+  CHECK(ha > 0);  // the tangential springs were loaded
+  for (int k = 0; k < 6; ++k) {
+    CHECK(xa[k] == Approx(xb[k]).margin(1e-9));
+    CHECK(ya[k] == Approx(yb[k]).margin(1e-9));
+  }
+}

@@ -1,0 +1,121 @@
+// End to end through the CLI: the same scenario with each contact law by --set (no rebuild),
+// `check`, `plugins`, `describe`, and the sediment preparation on a small box.
+#include <catch2/catch.hpp>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "liquefy/measure.hpp"
+#include "liquefy/output.hpp"
+#include "support.hpp"
+
+using namespace liquefy;
+using namespace liquefy::test;
+using Catch::Matchers::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int status;
+  std::string out;
+};
+
+Result cli(const std::string& args) {
+  std::string cmd = std::string(LIQUEFY_CLI) + " " + args + " 2>&1";
+  Result r{0, ""};
+  FILE* p = ::popen(cmd.c_str(), "r");
+  REQUIRE(p);
+  char buf[4096];
+  while (std::fgets(buf, sizeof buf, p)) r.out += buf;
+  r.status = WEXITSTATUS(::pclose(p));
+  return r;
+}
+
+std::string slurp(const std::string& f) {
+  std::ifstream in(f);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+const std::string kSmall = std::string(LIQUEFY_SOURCE_DIR) + "/tests/data/small-layer.ini";
+
+}  // namespace
+
+TEST_CASE("swap: one scenario, each contact law by --set, no rebuild", "[cli][swap]") {
+  std::string dir = temp_dir("swap");
+  std::map<std::string, std::string> phi;
+  for (const auto& law : registry().names(Role::Contact)) {
+    auto r = cli("run " + kSmall + " --quiet --out " + dir + "/" + law + " --set contact.plugin=" + law);
+    INFO(r.out);
+    REQUIRE(r.status == 0);
+    std::string summary = slurp(dir + "/" + law + "/summary.json");
+    CHECK_THAT(summary, Contains("\"contact\": \"" + law + "\""));
+    CHECK_THAT(summary, Contains("\"status\": \"completed\""));
+    CHECK_THAT(slurp(dir + "/" + law + "/resolved.ini"), Contains("plugin = " + law));
+    phi[law] = slurp(dir + "/" + law + "/compaction.csv");
+  }
+  REQUIRE(phi.size() >= 2);
+  CHECK(phi.begin()->second != std::next(phi.begin())->second);  // different physics ran
+}
+
+TEST_CASE("check prints the derived figures without running", "[cli]") {
+  auto r = cli("check " + kSmall);
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  for (const char* s : {"grains", "collision time", "time step", "dt/t_c", "Gamma = 0.25",
+                        "f = ", "T = ", "steps", "estimated wall", "valid"})
+    CHECK_THAT(r.out, Contains(s));
+  auto bad = cli("check " + kSmall + " --set contact.kn=-1");
+  CHECK(bad.status == 1);
+  CHECK_THAT(bad.out, Contains("[contact] kn = -1") && Contains("expected a value > 0"));
+}
+
+TEST_CASE("plugins and describe", "[cli]") {
+  auto p = cli("plugins");
+  REQUIRE(p.status == 0);
+  for (const char* n : {"dem2d", "linear-spring-dashpot", "hertz-mindlin", "hpp", "sinusoid",
+                        "sediment", "packing-file", "compaction", "liquefy-dem2d.so"})
+    CHECK_THAT(p.out, Contains(n));
+  auto d = cli("describe linear-spring-dashpot");
+  REQUIRE(d.status == 0);
+  CHECK_THAT(d.out, Contains("kn") && Contains("[N/m]") && Contains("100000000") &&
+                        Contains("Normal spring stiffness"));
+  auto u = cli("describe no-such-plugin");
+  CHECK(u.status == 1);
+  CHECK_THAT(u.out, Contains("unknown plugin 'no-such-plugin'"));
+}
+
+TEST_CASE("sediment: a small bed is deposited, settles and is saved", "[initializer]") {
+  std::string dir = temp_dir("sed");
+  auto r = cli("run " + std::string(LIQUEFY_SOURCE_DIR) + "/scenarios/prepare-paper-packing.ini --quiet --out " +
+               dir + "/prep --set initializer.count=60 --set initializer.width=0.12" +
+               " --set initializer.deposit_time=0.15 --set initializer.settle_time=0.03" +
+               " --set initializer.shake_time=0.03 --set initializer.relax_time=0.05");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  Packing p = read_packing(dir + "/prep/packing.txt");
+  CHECK(p.width == Approx(0.12));
+  std::size_t nfree = 0;
+  double wall_span = 0, ymax = 0, vmax = 0;
+  for (const auto& row : p.rows) {
+    if (row.kind == 1) {
+      wall_span += 2 * row.r;
+      CHECK(row.y == 0.0);
+    } else {
+      ++nfree;
+      CHECK(2 * row.r >= 0.008 - 1e-12);
+      CHECK(2 * row.r <= 0.012 + 1e-12);
+      ymax = std::max(ymax, row.y);
+      vmax = std::max(vmax, std::hypot(row.vx, row.vy));
+    }
+  }
+  CHECK(nfree == 60);
+  CHECK(wall_span == Approx(0.12).epsilon(1e-12));  // the glued wall spans the period exactly
+  // 60 grains of ~1 cm in a 12 cm box: about 5 rows once deposited (the lattice was 6 rows tall
+  // from 1.4 cm up); all at rest (< 5 cm/s after relaxation).
+  CHECK(ymax < 0.075);
+  CHECK(vmax < 0.05);
+}

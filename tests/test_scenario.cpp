@@ -1,0 +1,220 @@
+// Scenario files: composition, overrides, and one test per user-facing error message. Every
+// error names the file (and line when known), the section and key, and what was expected.
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+
+#include "liquefy/error.hpp"
+#include "liquefy/simulation.hpp"
+#include <spdlog/spdlog.h>
+#include "support.hpp"
+
+using namespace liquefy;
+using namespace liquefy::test;
+using Catch::Matchers::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* kBase = R"(# a small valid scenario
+[run]
+duration = 0.001
+
+[solid]
+plugin = dem2d
+
+[contact]
+plugin = linear-spring-dashpot
+kn = 1e8
+
+[driver]
+plugin = sinusoid
+amplitude = 0.0431e-2
+gamma = 0.25
+
+[initializer]
+plugin = packing-file
+file = PACKING
+
+[diagnostic.compaction]
+plugin = compaction
+)";
+
+std::string scenario_text(const std::string& extra_replace_from = "",
+                          const std::string& extra_replace_to = "") {
+  std::string s = kBase;
+  auto p = s.find("PACKING");
+  s.replace(p, 7, data("small-packing.txt"));
+  if (!extra_replace_from.empty()) {
+    auto q = s.find(extra_replace_from);
+    REQUIRE(q != std::string::npos);
+    s.replace(q, extra_replace_from.size(), extra_replace_to);
+  }
+  return s;
+}
+
+std::string write_scenario(const std::string& tag, const std::string& text) {
+  std::string f = temp_dir(tag) + "/scenario.ini";
+  write_file(f, text);
+  return f;
+}
+
+ResolvedScenario resolve(const std::string& file, const std::vector<std::string>& sets = {}) {
+  RawScenario raw = load_scenario(file);
+  apply_overrides(raw, sets);
+  return resolve_scenario(raw, registry());
+}
+
+void construct(const ResolvedScenario& r) {
+  auto log = std::make_shared<spdlog::logger>("t");
+  Simulation sim(r, registry(), log);
+}
+
+}  // namespace
+
+TEST_CASE("a valid scenario resolves with every default filled in", "[scenario]") {
+  auto r = resolve(write_scenario("ok", scenario_text()));
+  const auto* c = r.find("contact");
+  REQUIRE(c);
+  CHECK(c->params.real("kn") == 1e8);
+  CHECK(c->params.real("gamma") == 2.16e5);  // default from the plugin's declaration
+  CHECK(c->params.is_default("gamma"));
+  CHECK_FALSE(c->params.is_default("kn"));
+  CHECK(r.find("diagnostic.compaction"));
+  CHECK(r.find("run")->params.real("duration") == 0.001);
+}
+
+TEST_CASE("unknown key: names file, line, section and suggests the right key", "[scenario][errors]") {
+  auto f = write_scenario("unknown", scenario_text("amplitude = ", "amplitud = "));
+  CHECK_THROWS_WITH(resolve(f), Contains(f + ":14") && Contains("[driver] unknown key 'amplitud'") &&
+                                    Contains("did you mean 'amplitude'"));
+}
+
+TEST_CASE("wrong type: names the key, the value and the expected type", "[scenario][errors]") {
+  auto f = write_scenario("type", scenario_text("kn = 1e8", "kn = stiff"));
+  CHECK_THROWS_WITH(resolve(f), Contains(f + ":10") && Contains("[contact] kn = stiff") &&
+                                    Contains("expected a real number [N/m]"));
+  auto g = write_scenario("type2", scenario_text("[contact]", "[contact]\nclip = maybe"));
+  CHECK_THROWS_WITH(resolve(g), Contains("clip = maybe") && Contains("expected true or false"));
+}
+
+TEST_CASE("out-of-range value: negative stiffness is refused with the allowed range",
+          "[scenario][errors]") {
+  auto f = write_scenario("range", scenario_text("kn = 1e8", "kn = -1e8"));
+  CHECK_THROWS_WITH(resolve(f), Contains("[contact] kn = -1e8") && Contains("expected a value > 0"));
+}
+
+TEST_CASE("missing scenario file and missing base file", "[scenario][errors]") {
+  CHECK_THROWS_WITH(load_scenario("/nonexistent/s.ini"),
+                    Contains("/nonexistent/s.ini") && Contains("cannot open scenario file"));
+  auto f = write_scenario("base", "extends = nothere.ini\n" + scenario_text());
+  CHECK_THROWS_WITH(load_scenario(f), Contains("extends = nothere.ini") &&
+                                          Contains("base scenario not found"));
+}
+
+TEST_CASE("syntax errors and duplicate keys carry line numbers", "[scenario][errors]") {
+  auto f = write_scenario("syntax", scenario_text("[solid]", "[solid]\nthis line is wrong"));
+  CHECK_THROWS_WITH(load_scenario(f), Contains(f + ":6") && Contains("expected 'key = value'"));
+  auto g = write_scenario("dup", scenario_text("kn = 1e8", "kn = 1e8\nkn = 2e8"));
+  CHECK_THROWS_WITH(load_scenario(g), Contains("given twice") && Contains("first on line 10"));
+}
+
+TEST_CASE("unknown section, unknown plugin and missing plugin key", "[scenario][errors]") {
+  auto f = write_scenario("sec", scenario_text("[driver]", "[drivr]"));
+  CHECK_THROWS_WITH(resolve(f), Contains("unknown section [drivr]") && Contains("did you mean [driver]"));
+  auto g = write_scenario("plug", scenario_text("plugin = sinusoid", "plugin = sinusiod"));
+  CHECK_THROWS_WITH(resolve(g), Contains("plugin = sinusiod") && Contains("Did you mean 'sinusoid'"));
+  auto h = write_scenario("noplug", scenario_text("plugin = dem2d", "skin = 1e-3"));
+  CHECK_THROWS_WITH(resolve(h), Contains("[solid] needs 'plugin = NAME'") && Contains("dem2d"));
+}
+
+TEST_CASE("extends composes files; a derived file and --set override keys", "[scenario]") {
+  std::string dir = temp_dir("extends");
+  write_file(dir + "/base.ini", scenario_text());
+  write_file(dir + "/derived.ini", "extends = base.ini\n[contact]\nmu = 0.3\n[driver]\ngamma = 0.1\n");
+  auto r = resolve(dir + "/derived.ini", {"driver.amplitude=0.001", "contact.kn=2e8"});
+  CHECK(r.find("contact")->params.real("mu") == 0.3);
+  CHECK(r.find("contact")->params.real("kn") == 2e8);
+  CHECK(r.find("contact")->params.origin("kn").file == "command line");
+  CHECK(r.find("driver")->params.real("gamma") == 0.1);
+  CHECK(r.find("driver")->params.origin("gamma").line == 5);
+  CHECK(r.find("driver")->params.real("amplitude") == 0.001);
+  CHECK_THROWS_WITH(resolve(dir + "/derived.ini", {"contact.kn"}), Contains("expected section.key=value"));
+}
+
+TEST_CASE("swapping a plugin with --set drops the old plugin's keys", "[scenario]") {
+  auto f = write_scenario("swap", scenario_text());
+  auto r = resolve(f, {"contact.plugin=hertz-mindlin", "contact.restitution=0.6"});
+  CHECK(std::string(r.find("contact")->plugin->manifest->name) == "hertz-mindlin");
+  CHECK(r.find("contact")->params.real("restitution") == 0.6);
+  CHECK_FALSE(r.find("contact")->params.has("kn"));
+}
+
+TEST_CASE("the resolved scenario reproduces itself", "[scenario]") {
+  auto r = resolve(write_scenario("rt", scenario_text()), {"contact.mu=0.25"});
+  std::string dir = temp_dir("rt2");
+  write_file(dir + "/resolved.ini", r.to_ini());
+  auto r2 = resolve(dir + "/resolved.ini");
+  REQUIRE(r2.sections.size() == r.sections.size());
+  for (const auto& s : r.sections) {
+    const auto* s2 = r2.find(s.name);
+    REQUIRE(s2);
+    for (const auto& [k, v] : s.params.values()) CHECK(format_value(s2->params.values().at(k)) == format_value(v));
+  }
+}
+
+TEST_CASE("cross-field rules and bad physical input fail before any step runs", "[scenario][errors]") {
+  SECTION("time step above the stable limit") {
+    auto f = write_scenario("dt", scenario_text("duration = 0.001", "duration = 0.001\ndt = 2e-6"));
+    CHECK_THROWS_WITH(construct(resolve(f)),
+                      Contains("[run] dt = 2e-06") && Contains("above the stable limit") &&
+                          Contains("max_dt_ratio"));
+  }
+  SECTION("missing packing file") {
+    auto f = write_scenario("nopack", scenario_text());
+    std::ifstream in(f);
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    text.replace(text.find(data("small-packing.txt")), data("small-packing.txt").size(), "gone.txt");
+    write_file(f, text);
+    CHECK_THROWS_WITH(construct(resolve(f)), Contains("[initializer] file = gone.txt") &&
+                                                 Contains("packing file not found"));
+  }
+  SECTION("zero radius in a packing file") {
+    std::string dir = temp_dir("zero");
+    write_file(dir + "/p.txt", "# width 0.2\n1 0.1 0.0 0.005\n1 0.1 0.02 0.0\n");
+    auto f = write_scenario("zero2", scenario_text());
+    std::ifstream in(f);
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    text.replace(text.find(data("small-packing.txt")), data("small-packing.txt").size(), dir + "/p.txt");
+    write_file(f, text);
+    CHECK_THROWS_WITH(construct(resolve(f)), Contains(dir + "/p.txt:3") && Contains("radius must be > 0"));
+  }
+  SECTION("frequency and gamma both given") {
+    auto f = write_scenario("fg", scenario_text("gamma = 0.25", "gamma = 0.25\nfrequency = 10"));
+    CHECK_THROWS_WITH(construct(resolve(f)), Contains("give exactly one of frequency or gamma"));
+  }
+}
+
+TEST_CASE("run folders: never overwritten without --force, nothing written for bad input",
+          "[scenario][errors]") {
+  std::string dir = temp_dir("runs");
+  auto f = write_scenario("runs-s", scenario_text());
+  RunRequest req;
+  req.scenario = f;
+  req.out = dir + "/out";
+  req.quiet = true;
+  Summary s = run_scenario(req, registry());
+  CHECK(fs::exists(dir + "/out/summary.json"));
+  CHECK(fs::exists(dir + "/out/resolved.ini"));
+  CHECK(fs::exists(dir + "/out/log.txt"));
+  CHECK(fs::exists(dir + "/out/compaction.csv"));
+  CHECK_THROWS_WITH(run_scenario(req, registry()), Contains("exists; pass --force"));
+  req.force = true;
+  CHECK_NOTHROW(run_scenario(req, registry()));
+
+  RunRequest bad = req;
+  bad.out = dir + "/bad";
+  bad.sets = {"contact.kn=-5"};
+  CHECK_THROWS(run_scenario(bad, registry()));
+  CHECK_FALSE(fs::exists(dir + "/bad"));
+}
