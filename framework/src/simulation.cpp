@@ -208,6 +208,7 @@ Summary Simulation::run(const fs::path& run_dir) {
 
   w.gravity = -I.run.real("gravity");
   auto wall_clock0 = Clock::now();
+  const double progress_every = I.run.real("progress_interval");
 
   // ---- initialisation (may run preparation stages through ctx.advance) ----
   InitContext ctx;
@@ -230,7 +231,15 @@ Summary Simulation::run(const fs::path& run_dir) {
     };
     walls(w.time);
     I.solid->compute_forces(w, I.dt);
-    for (long long k = 0; k < n; ++k) I.step(walls, false);
+    auto last = Clock::now();
+    for (long long k = 0; k < n; ++k) {
+      I.step(walls, false);
+      if ((k & 4095) == 4095 &&
+          std::chrono::duration<double>(Clock::now() - last).count() >= progress_every) {
+        last = Clock::now();
+        log.info("preparation: stage t = {:.3f} / {:.3f} s", w.time - t0, duration);
+      }
+    }
   };
   ctx.kinetic_energy = [&] {
     double e = 0;
@@ -269,9 +278,9 @@ Summary Simulation::run(const fs::path& run_dir) {
     d.next = d.interval;
   }
 
+  const SolidStats st0 = I.solid->stats();  // the preparation's share is not the run's
   const long long steps = F.steps;
   const double nfree = static_cast<double>(w.count(GrainKind::Free));
-  const double progress_every = I.run.real("progress_interval");
   auto t_start = Clock::now();
   auto t_last = t_start;
   long long last_step = 0;
@@ -329,7 +338,13 @@ Summary Simulation::run(const fs::path& run_dir) {
   summary.set("performance.run_wall_s", run_wall);
   summary.set("performance.particle_steps_per_s",
               run_wall > 0 ? nfree * static_cast<double>(w.step) / run_wall : 0.0);
-  summary.set("performance.neighbour_rebuilds", static_cast<long long>(st.rebuilds));
+  const double tn = st.time_neighbours - st0.time_neighbours, tf = st.time_forces - st0.time_forces,
+               ti = st.time_integrate - st0.time_integrate;
+  summary.set("performance.solid_neighbours_s", tn);
+  summary.set("performance.solid_forces_s", tf);
+  summary.set("performance.solid_integrate_s", ti);
+  summary.set("performance.other_s", run_wall - tn - tf - ti);  // driver, fluid, diagnostics
+  summary.set("performance.neighbour_rebuilds", static_cast<long long>(st.rebuilds - st0.rebuilds));
   summary.set("performance.contacts_at_end", static_cast<long long>(st.contacts));
 
   if (const std::string& sp = I.run.string("save_packing"); !sp.empty()) {

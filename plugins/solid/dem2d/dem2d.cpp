@@ -52,28 +52,48 @@ class Dem2d final : public SolidModel {
     build(w);
   }
 
+  // Half kick, drift and the displacement check fused in one pass; the contact forces are
+  // zeroed on the way (the next compute_forces accumulates into them).
   void first_half(World& w, double dt) override {
     auto t0 = Clock::now();
-    kick(w, 0.5 * dt);
     const std::size_t n = w.size();
+    const double h = 0.5 * dt, g = w.gravity, c = w.viscous_damping;
     double* __restrict x = w.x.data();
     double* __restrict y = w.y.data();
     double* __restrict th = w.theta.data();
-    const double* __restrict vx = w.vx.data();
-    const double* __restrict vy = w.vy.data();
-    const double* __restrict om = w.omega.data();
+    double* __restrict vx = w.vx.data();
+    double* __restrict vy = w.vy.data();
+    double* __restrict om = w.omega.data();
+    double* __restrict fx = w.fx.data();
+    double* __restrict fy = w.fy.data();
+    double* __restrict tq = w.tq.data();
+    const double* __restrict ex = w.fx_ext.data();
+    const double* __restrict ey = w.fy_ext.data();
+    const double* __restrict im = w.inv_m.data();
+    const double* __restrict iI = w.inv_I.data();
     const double* __restrict x0 = x0_.data();
     const double* __restrict y0 = y0_.data();
     double dmax2 = 0;
 #pragma omp parallel for num_threads(threads_) if (threads_ > 1) reduction(max : dmax2) schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
-      x[i] += dt * vx[i];
-      y[i] += dt * vy[i];
-      th[i] += dt * om[i];
+      const double mask = im[i] > 0.0 ? 1.0 : 0.0;
+      const double ux = vx[i] + h * ((fx[i] + ex[i]) * im[i] - mask * c * vx[i]);
+      const double uy = vy[i] + h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * vy[i]));
+      const double uo = om[i] + h * (tq[i] * iI[i] - mask * c * om[i]);
+      vx[i] = ux;
+      vy[i] = uy;
+      om[i] = uo;
+      fx[i] = 0.0;
+      fy[i] = 0.0;
+      tq[i] = 0.0;
+      x[i] += dt * ux;
+      y[i] += dt * uy;
+      th[i] += dt * uo;
       const double ddx = x[i] - x0[i], ddy = y[i] - y0[i];
       dmax2 = std::max(dmax2, ddx * ddx + ddy * ddy);
     }
     moved2_ = dmax2;  // walls are moved again by the driver: checked in compute_forces
+    forces_zeroed_ = true;
     stats_.time_integrate += seconds_since(t0);
   }
 
@@ -110,9 +130,11 @@ class Dem2d final : public SolidModel {
       b.friction_scale = w.friction_scale;
       law_->compute(b, 0, b.n, dt);
       if (t == 0) {
-        std::fill(w.fx.begin(), w.fx.end(), 0.0);
-        std::fill(w.fy.begin(), w.fy.end(), 0.0);
-        std::fill(w.tq.begin(), w.tq.end(), 0.0);
+        if (!forces_zeroed_) {
+          std::fill(w.fx.begin(), w.fx.end(), 0.0);
+          std::fill(w.fy.begin(), w.fy.end(), 0.0);
+          std::fill(w.tq.begin(), w.tq.end(), 0.0);
+        }
         scatter(w, b, w.fx.data(), w.fy.data(), w.tq.data());
       } else {
         auto& buf = tbuf_[static_cast<std::size_t>(t)];
@@ -129,6 +151,7 @@ class Dem2d final : public SolidModel {
           w.tq[i] += buf[2 * n + i];
         }
     }
+    forces_zeroed_ = false;
     std::size_t c = 0;
     for (const auto& b : batches_) c += b.n;
     stats_.contacts = c;
@@ -177,30 +200,31 @@ class Dem2d final : public SolidModel {
     const double* __restrict vy = w.vy.data();
     const double* __restrict om = w.omega.data();
     const double* __restrict r = w.r.data();
-    const double* __restrict im = w.inv_m.data();
+    const double* __restrict meff = meff_.data();
+    const double* __restrict reff = reff_.data();
     const std::uint32_t* __restrict pi = pi_.data();
     const std::uint32_t* __restrict pj = pj_.data();
     const double* __restrict sh = shift_.data();
     double* __restrict hist = hist_.data();
     const int nh = nh_;
+    // Branch-free compaction: about half the list entries touch, in no predictable order, so
+    // every entry is computed and written at slot c, and c advances only for touching pairs.
     std::size_t c = 0;
     for (std::size_t k = k0; k < k1; ++k) {
       const std::uint32_t i = pi[k], j = pj[k];
       const double dx = x[j] - x[i] + sh[k], dy = y[j] - y[i];
       const double rs = r[i] + r[j];
       const double d2 = dx * dx + dy * dy;
-      if (d2 >= rs * rs) {
-        for (int h = 0; h < nh; ++h) hist[k * nh + h] = 0.0;
-        continue;
-      }
+      const bool touch = d2 < rs * rs;
       const double d = std::sqrt(d2);
       const double inv = 1.0 / d;
       const double nx = dx * inv, ny = dy * inv;
       const double rvx = vx[i] - vx[j], rvy = vy[i] - vy[j];
       const double vn = rvx * nx + rvy * ny;
       const double vt = -rvx * ny + rvy * nx + om[i] * r[i] + om[j] * r[j];
-      b.set(c++, i, j, static_cast<std::uint32_t>(k), nx, ny, rs - d, vn, vt,
-            1.0 / (im[i] + im[j]), r[i] * r[j] / rs);
+      b.set(c, i, j, static_cast<std::uint32_t>(k), nx, ny, rs - d, vn, vt, meff[k], reff[k]);
+      c += touch;
+      for (int h = 0; h < nh; ++h) hist[k * nh + h] = touch ? hist[k * nh + h] : 0.0;
     }
     b.n = c;
   }
@@ -311,6 +335,14 @@ class Dem2d final : public SolidModel {
           }
         }
       }
+    // per-pair constants: effective mass (walls: infinite) and radius
+    meff_.resize(pi_.size());
+    reff_.resize(pi_.size());
+    for (std::size_t k = 0; k < pi_.size(); ++k) {
+      const std::uint32_t i = pi_[k], j = pj_[k];
+      meff_[k] = 1.0 / (w.inv_m[i] + w.inv_m[j]);
+      reff_[k] = w.r[i] * w.r[j] / (w.r[i] + w.r[j]);
+    }
     // 5. carry history across by grain ids
     hist_.assign(pi_.size() * static_cast<std::size_t>(nh_), 0.0);
     if (!old.empty()) {
@@ -342,10 +374,11 @@ class Dem2d final : public SolidModel {
   const ContactLaw* law_ = nullptr;
   int nh_ = 0;
   std::vector<std::uint32_t> pi_, pj_, walls_;
-  std::vector<double> shift_, hist_, x0_, y0_;
+  std::vector<double> shift_, meff_, reff_, hist_, x0_, y0_;  // per pair / per grain
   std::vector<ContactBatch> batches_;
   std::vector<std::vector<double>> tbuf_;
   double moved2_ = 0;
+  bool forces_zeroed_ = false;
   SolidStats stats_;
 };
 
