@@ -207,24 +207,23 @@ class Dem2d final : public SolidModel {
     const double* __restrict sh = shift_.data();
     double* __restrict hist = hist_.data();
     const int nh = nh_;
-    // Branch-free compaction: about half the list entries touch, in no predictable order, so
-    // every entry is computed and written at slot c, and c advances only for touching pairs.
     std::size_t c = 0;
     for (std::size_t k = k0; k < k1; ++k) {
       const std::uint32_t i = pi[k], j = pj[k];
       const double dx = x[j] - x[i] + sh[k], dy = y[j] - y[i];
       const double rs = r[i] + r[j];
       const double d2 = dx * dx + dy * dy;
-      const bool touch = d2 < rs * rs;
+      if (d2 >= rs * rs) {
+        for (int h = 0; h < nh; ++h) hist[k * nh + h] = 0.0;
+        continue;
+      }
       const double d = std::sqrt(d2);
       const double inv = 1.0 / d;
       const double nx = dx * inv, ny = dy * inv;
       const double rvx = vx[i] - vx[j], rvy = vy[i] - vy[j];
       const double vn = rvx * nx + rvy * ny;
       const double vt = -rvx * ny + rvy * nx + om[i] * r[i] + om[j] * r[j];
-      b.set(c, i, j, static_cast<std::uint32_t>(k), nx, ny, rs - d, vn, vt, meff[k], reff[k]);
-      c += touch;
-      for (int h = 0; h < nh; ++h) hist[k * nh + h] = touch ? hist[k * nh + h] : 0.0;
+      b.set(c++, i, j, static_cast<std::uint32_t>(k), nx, ny, rs - d, vn, vt, meff[k], reff[k]);
     }
     b.n = c;
   }
