@@ -17,7 +17,7 @@ TEST_CASE("hpp: buoyancy is rho_f g V_imm, spherical caps at the level", "[fluid
   auto dry = w.add_grain(GrainKind::Free, 0.5, 0.3, r, 2640);
   auto quarter = w.add_grain(GrainKind::Free, 0.7, 0.2 + r / 2, r, 2640);  // submerged height r/2
   auto fluid = make<FluidModel>("hpp", {{"level", "0.2"}, {"rho_f", "1000"}});
-  fluid->setup(w);
+  fluid->setup(w, nullptr);
   fluid->update(w, 0, 0);
   const double V = sphere_volume(r), g = 9.81;
   CHECK(w.fy_ext[deep] == Approx(1000 * g * V).epsilon(1e-12));
@@ -35,7 +35,7 @@ TEST_CASE("hpp: a grain resting on the wall carries its buoyant weight", "[fluid
   w.add_grain(GrainKind::Wall, 50, -10, 10, 2640);
   auto i = w.add_grain(GrainKind::Free, 50, 0.005, 0.005, 2640);
   auto fluid = make<FluidModel>("hpp", {});
-  fluid->setup(w);  // level: the grain's top, fully immersed
+  fluid->setup(w, nullptr);  // level: the grain's top, fully immersed
   fluid->update(w, 0, 0);
   rig.dt = 2e-7;
   rig.setup();

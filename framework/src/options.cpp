@@ -158,6 +158,15 @@ const std::string& Params::string(const std::string& key) const {
   throw Error("internal: [" + section_ + "] " + key + " is not a string option");
 }
 
+std::string Params::path(const std::string& key) const {
+  const std::string& v = string(key);
+  if (v.empty() || v.front() == '/') return v;
+  const Origin& o = origin(key);
+  if (o.file == "default" || o.file == "command line") return v;
+  auto slash = o.file.rfind('/');
+  return slash == std::string::npos ? v : o.file.substr(0, slash + 1) + v;
+}
+
 const Origin& Params::origin(const std::string& key) const {
   static const Origin dflt{"default", 0};
   auto it = origins_.find(key);

@@ -41,9 +41,10 @@ std::optional<Role> role_from_section(const std::string& section) {
 
 void add_framework_options(Role role, OptionSet& o) {
   switch (role) {
-    case Role::Fluid:
-      o.integer("every", 1, "Advance the fluid every n solid steps (coupling interval)",
-                Range::at_least(1));
+    case Role::Fluid:  // a plugin may declare its own default coupling interval
+      if (!o.find("every"))
+        o.integer("every", 1, "Advance the fluid every n solid steps (coupling interval)",
+                  Range::at_least(1));
       break;
     case Role::Diagnostic:
       o.real("interval", 1e-3, "s", "Simulated time between executions", Range::positive());

@@ -44,6 +44,7 @@ struct Simulation::Impl {
   std::unique_ptr<SolidModel> solid;
   std::unique_ptr<ContactLaw> law;
   std::unique_ptr<FluidModel> fluid;
+  std::unique_ptr<PermeabilityLaw> permeability;
   long long fluid_every = 1;
   std::unique_ptr<Driver> driver;
   std::unique_ptr<Initializer> init;
@@ -106,9 +107,16 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
   I.law = I.make<ContactLaw>(*s.find("contact"));
   I.solid = I.make<SolidModel>(*s.find("solid"));
   I.init = I.make<Initializer>(*s.find("initializer"));
+  if (auto* pm = s.find("permeability")) I.permeability = I.make<PermeabilityLaw>(*pm);
   if (auto* f = s.find("fluid")) {
     I.fluid = I.make<FluidModel>(*f);
     I.fluid_every = f->params.integer("every");
+    if (I.fluid->needs_permeability() && !I.permeability) {
+      std::string valid;
+      for (const auto& n : r.names(Role::Permeability)) valid += " " + n;
+      throw Error(s.file.string() + ": fluid plugin '" + f->plugin->manifest->name +
+                  "' needs a [permeability] section (plugin =" + valid + ")");
+    }
   }
   if (auto* d = s.find("driver")) I.driver = I.make<Driver>(*d);
   for (const auto* d : s.with_prefix("diagnostic")) {
@@ -150,6 +158,19 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
   F.duration = I.run.real("duration");
   F.steps = static_cast<long long>(std::ceil(F.duration / F.dt - 1e-9));
   F.estimated_rate = kAssumedParticleStepsPerSecond;
+  if (I.fluid) {
+    FluidCheckInput in;
+    in.height = est.height;
+    in.porosity = est.porosity;
+    in.r_mean = est.r_mean;
+    in.rho_s = est.density;
+    in.gravity = I.run.real("gravity");
+    in.dt = F.dt;
+    in.every = I.fluid_every;
+    in.period = F.drive.omega > 0 ? 2 * M_PI / F.drive.omega : 0.0;
+    in.permeability = I.permeability.get();
+    fluid_report_ = I.fluid->check_report(in);
+  }
   F.estimated_wall_s = static_cast<double>(F.steps) * static_cast<double>(F.free_grains) /
                        F.estimated_rate;
   I.dt = F.dt;
@@ -188,6 +209,7 @@ std::string Simulation::check_report() const {
   o << "\n";
   o << "estimated wall  " << hms(F.estimated_wall_s) << " on one thread (at "
     << F.estimated_rate << " particle-steps/s, excluding initialisation)\n";
+  if (!fluid_report_.empty()) o << fluid_report_;
   o << "status          valid\n";
   return o.str();
 }
@@ -267,7 +289,7 @@ Summary Simulation::run(const fs::path& run_dir) {
   auto walls = [&](double t) {
     if (I.driver) I.driver->apply(w, t);
   };
-  if (I.fluid) I.fluid->setup(w);
+  if (I.fluid) I.fluid->setup(w, I.permeability.get());
   walls(0.0);
   if (I.fluid) I.fluid->update(w, 0.0, 0.0);
   I.solid->compute_forces(w, I.dt);
@@ -346,6 +368,7 @@ Summary Simulation::run(const fs::path& run_dir) {
   summary.set("performance.other_s", run_wall - tn - tf - ti);  // driver, fluid, diagnostics
   summary.set("performance.neighbour_rebuilds", static_cast<long long>(st.rebuilds - st0.rebuilds));
   summary.set("performance.contacts_at_end", static_cast<long long>(st.contacts));
+  summary.set("performance.list_pairs_at_end", static_cast<long long>(st.pairs));
 
   if (const std::string& sp = I.run.string("save_packing"); !sp.empty()) {
     fs::path p = fs::path(sp).is_absolute() ? fs::path(sp) : run_dir / sp;

@@ -78,6 +78,9 @@ class Params {
   long long integer(const std::string& key) const;
   bool boolean(const std::string& key) const;
   const std::string& string(const std::string& key) const;
+  // A file-name option: relative paths resolve against the directory of the scenario file that
+  // set the key (a base file's paths stay its own), the working directory for --set values.
+  std::string path(const std::string& key) const;
   bool has(const std::string& key) const { return values_.count(key) != 0; }
   bool is_default(const std::string& key) const;
   const std::map<std::string, Value>& values() const { return values_; }

@@ -17,7 +17,7 @@ class logger;
 
 namespace liquefy {
 
-inline constexpr int kAbiVersion = 1;
+inline constexpr int kAbiVersion = 2;
 
 enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
 const char* to_string(Role r);

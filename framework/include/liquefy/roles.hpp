@@ -61,13 +61,50 @@ class SolidModel : public Plugin {
   virtual const std::vector<ContactBatch>& contacts() const = 0;
 };
 
+// ---------------------------------------------------------------- permeability
+// kappa(phi, r2) on whole grid fields: one call per coupling step, never one per cell.
+class PermeabilityLaw : public Plugin {
+ public:
+  virtual void evaluate(const double* phi, const double* r2, double* kappa, std::size_t n) const = 0;
+  double at(double phi, double r2) const {
+    double k = 0;
+    evaluate(&phi, &r2, &k, 1);
+    return k;
+  }
+  // The reference permeability kappa0 (at the reference porosity and mean radius) [m^2].
+  virtual double kappa0() const = 0;
+  virtual std::string describe() const = 0;  // e.g. "Kozeny-Carman, alpha = ..., kappa0 = ..."
+};
+
 // ---------------------------------------------------------------- fluid
+// What `liquefy check` knows before anything runs, for the fluid's derived figures.
+struct FluidCheckInput {
+  double height = 0;    // layer height [m] (0: unknown)
+  double porosity = 0;  // initial layer porosity [1] (0: unknown)
+  double r_mean = 0;    // mean grain radius [m]
+  double rho_s = 0;     // grain density [kg/m^3]
+  double gravity = 9.81;
+  double dt = 0;        // solid step [s]
+  long long every = 1;  // coupling interval [steps]
+  double period = 0;    // shaking period [s] (0: none)
+  const PermeabilityLaw* permeability = nullptr;
+};
+
 class FluidModel : public Plugin {
  public:
-  virtual void setup(World& w) = 0;
+  // The permeability law is the scenario's [permeability] section (null when it has none).
+  virtual void setup(World& w, const PermeabilityLaw* permeability) = 0;
   // Advances the fluid to time t (dt since its last call) and writes w.fx_ext, w.fy_ext.
   virtual void update(World& w, double t, double dt) = 0;
   virtual void summarize(Summary&) const {}
+  virtual bool needs_permeability() const { return false; }
+  // Derived figures and warnings for `liquefy check` (lines of text; empty: none).
+  virtual std::string check_report(const FluidCheckInput&) const { return {}; }
+  // Pressure field access for diagnostics: P' at cell centres (empty for hpp).
+  virtual const std::vector<double>& pressure() const {
+    static const std::vector<double> none;
+    return none;
+  }
 };
 
 // ---------------------------------------------------------------- driver
@@ -91,6 +128,9 @@ class Driver : public Plugin {
 struct GrainEstimate {
   std::size_t free = 0, wall = 0;
   double r_min = 0, r_max = 0, density = 0;
+  double r_mean = 0;    // [m]
+  double height = 0;    // layer height when known before running (a loaded packing) [m]
+  double porosity = 0;  // layer porosity when known before running [1]
 };
 
 // What an initializer may ask of the host: advance the DEM (the scenario's solid and contact

@@ -54,6 +54,7 @@ class Simulation {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   CheckFigures figures_;
+  std::string fluid_report_;
 };
 
 // The CLI's "run": creates the run folder (refusing to overwrite unless force), logs to it.

@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "liquefy/error.hpp"
+#include "liquefy/fluid_grid.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/plugin.hpp"
 
@@ -22,7 +23,7 @@ class Hpp final : public FluidModel {
   Hpp(const Params& p, const PluginContext& ctx)
       : rho_f_(p.real("rho_f")), level_(p.real("level")), log_(ctx.log) {}
 
-  void setup(World& w) override {
+  void setup(World& w, const PermeabilityLaw*) override {
     if (level_ <= 0) {
       level_ = -1e300;
       for (std::size_t i = 0; i < w.size(); ++i)
@@ -44,10 +45,7 @@ class Hpp final : public FluidModel {
         w.fy_ext[i] = 0;
         continue;
       }
-      const double r = w.r[i];
-      const double h = std::clamp(level_ - (w.y[i] - r), 0.0, 2 * r);  // submerged height
-      const double v = M_PI * h * h * (3 * r - h) / 3.0;
-      w.fy_ext[i] = rho_f_ * g * v;
+      w.fy_ext[i] = rho_f_ * g * immersed_volume(w.y[i], w.r[i], level_);
     }
   }
 

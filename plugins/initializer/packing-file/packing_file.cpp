@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "liquefy/error.hpp"
+#include "liquefy/measure.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/plugin.hpp"
 
@@ -13,10 +14,9 @@ namespace {
 
 class PackingFile final : public Initializer {
  public:
-  PackingFile(const Params& p, const PluginContext& ctx) : density_(p.real("density")) {
-    std::filesystem::path f = p.string("file");
+  explicit PackingFile(const Params& p) : density_(p.real("density")) {
+    std::filesystem::path f = p.path("file");
     p.require(!f.empty(), "file", "give the packing file to load");
-    if (f.is_relative()) f = ctx.scenario_dir / f;
     if (!std::filesystem::exists(f)) p.fail("file", "packing file not found (looked for " + f.string() + ")");
     packing_ = read_packing(f);  // errors name the file and line
     width_ = p.real("width") > 0 ? p.real("width") : packing_.width;
@@ -35,6 +35,20 @@ class PackingFile final : public Initializer {
       }
     }
     e.density = density_;
+    // the layer as loaded (measured on a scratch world: `check` reports it before any step)
+    World w;
+    w.width = width_;
+    double rsum = 0;
+    for (const auto& row : packing_.rows) {
+      w.add_grain(row.kind == 1 ? GrainKind::Wall : GrainKind::Free, row.x, row.y, row.r, density_);
+      if (row.kind == 0) rsum += row.r;
+    }
+    e.r_mean = e.free ? rsum / static_cast<double>(e.free) : 0.0;
+    if (e.free > 0) {
+      const LayerMeasure m = measure_layer(w, 4 * e.r_mean);
+      e.height = m.height;
+      e.porosity = m.porosity;
+    }
     return e;
   }
 
@@ -61,13 +75,13 @@ class PackingFile final : public Initializer {
 };
 
 void declare(OptionSet& o) {
-  o.string("file", "", "Packing file (relative to the scenario file)")
+  o.string("file", "", "Packing file (relative to the scenario file that sets it)")
       .real("density", 2640.0, "kg/m^3", "Grain density rho_s", Range::positive())
       .real("width", 0.0, "m", "Periodic width (0: from the file's header)", Range::non_negative());
 }
 
-std::unique_ptr<Plugin> create(const Params& p, const PluginContext& ctx) {
-  return std::make_unique<PackingFile>(p, ctx);
+std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
+  return std::make_unique<PackingFile>(p);
 }
 
 }  // namespace

@@ -69,8 +69,10 @@ class Sediment final : public Initializer {
   }
 
   GrainEstimate estimate() const override {
-    return {free_.size(), wall_.size(), 0.5 * p_.real("d_min"), 0.5 * p_.real("d_max"),
-            p_.real("density")};
+    GrainEstimate e{free_.size(), wall_.size(), 0.5 * p_.real("d_min"), 0.5 * p_.real("d_max"),
+                    p_.real("density")};
+    e.r_mean = 0.25 * (p_.real("d_min") + p_.real("d_max"));
+    return e;  // height and porosity are known only once the bed is deposited
   }
 
   void initialize(World& w, InitContext& ctx) override {

@@ -1,0 +1,56 @@
+#pragma once
+// Common part of the grid-based pore-fluid plugins (dpp, drained): fluid level, grid, grain ->
+// grid fields, permeability, buoyancy plus the dynamic force -grad P' V / (1 - phi) on the
+// grains, and the derived figures of `liquefy check` (physics.md §3-4).
+// A subclass only solves for P' (solve()).
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "liquefy/fluid_grid.hpp"
+#include "liquefy/options.hpp"
+#include "liquefy/roles.hpp"
+
+namespace spdlog {
+class logger;
+}
+
+namespace liquefy {
+
+class GridFluid : public FluidModel {
+ public:
+  // Declares rho_f, beta, eta, level, spacing, phi_c.
+  static void declare_common(OptionSet& o);
+  GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::string name);
+  ~GridFluid() override;
+
+  void setup(World& w, const PermeabilityLaw* permeability) override;
+  void update(World& w, double t, double dt) override;
+  bool needs_permeability() const override { return true; }
+  std::string check_report(const FluidCheckInput& in) const override;
+  const std::vector<double>& pressure() const override { return p_; }
+  void summarize(Summary& s) const override;
+
+  const FluidGrid& grid() const { return grid_; }
+  const std::vector<double>& kappa() const { return kappa_; }
+  const std::vector<double>& source() const { return div_; }
+
+ protected:
+  // Advance P' over (t - dt, t] with the current coefficients and source; write p_.
+  virtual void prepare(World& w) { (void)w; }
+  virtual void solve(double t, double dt) = 0;
+  virtual bool drained() const = 0;
+  std::vector<double> p_;
+  FluidGrid grid_;
+  double beta_, eta_;
+  std::shared_ptr<spdlog::logger> log_;
+
+ private:
+  const Params params_;
+  std::string name_;
+  double rho_f_, level_, spacing_, phi_c_;
+  const PermeabilityLaw* perm_ = nullptr;
+  std::vector<double> kappa_, div_, gx_, gy_, buoy_;
+};
+
+}  // namespace liquefy

@@ -1,0 +1,87 @@
+#pragma once
+// Pore-pressure solvers on a FluidGrid (physics.md §3, paper Eqs. 13 and 15), used by the dpp and
+// drained plugins and driven directly by the verification tests.
+//
+// Finite volumes: L(P)_c = sum over faces T_f (P_nb - P_c) / h^2, T_f = kappa_f / eta with the
+// harmonic mean of the two cells' kappa; periodic in x; no flow through the wall (y = 0);
+// P' = 0 on the top face (the fluid level), half a cell from the top centres.
+//
+//   transient (dpp):  phi beta dP/dt = L(P) - S,      S = div u_s (held over a coupling step)
+//   drained:          L(P) = S
+#include <memory>
+#include <vector>
+
+#include "liquefy/fluid_grid.hpp"
+
+namespace liquefy {
+
+// Five-point operator coefficients per cell (P_w, P_e, P_s, P_n, P_c).
+struct FvOperator {
+  std::vector<double> w, e, s, n, c;
+  void assemble(const FluidGrid& g, const std::vector<double>& kappa, double eta);
+  void apply(const FluidGrid& g, const double* p, double* out) const;  // out = L(p)
+};
+
+struct DiffusionStats {
+  long steps = 0, rhs = 0, jacobians = 0, linear_setups = 0, failures = 0, advances = 0;
+};
+
+// CVODE (BDF, variable order) with the analytic Jacobian, sparse (CSR) and KLU. The source is
+// piecewise constant in time, discontinuous at coupling steps: every advance starts with a
+// CVodeReInit (the BDF history does not straddle the jump) and stops exactly at its end
+// (CVodeSetStopTime), so no step crosses a source change.
+class PressureDiffusion {
+ public:
+  PressureDiffusion(const FluidGrid& grid, double beta, double eta, double rtol, double atol,
+                    long max_steps);
+  ~PressureDiffusion();
+  PressureDiffusion(const PressureDiffusion&) = delete;
+  PressureDiffusion& operator=(const PressureDiffusion&) = delete;
+
+  // Storage phi beta and the operator from porosity and permeability fields.
+  void set_coefficients(const std::vector<double>& phi, const std::vector<double>& kappa);
+  void set_source(const std::vector<double>& s) { source_ = s; }
+  // Integrates from t0 to t1. Throws liquefy::Error naming the time and the cell with the
+  // largest local error when CVODE fails.
+  void advance(double t0, double t1);
+  std::vector<double>& pressure() { return p_; }
+  const std::vector<double>& pressure() const { return p_; }
+  const DiffusionStats& stats() const { return stats_; }
+  const FvOperator& op() const { return op_; }
+  const std::vector<double>& storage() const { return storage_; }
+
+ private:
+  struct Cvode;
+  friend struct Cvode;
+  const FluidGrid& g_;
+  double beta_, eta_;
+  std::vector<double> p_, source_, storage_;
+  FvOperator op_;
+  bool jac_stale_ = true;
+  DiffusionStats stats_;
+  std::unique_ptr<Cvode> cv_;
+};
+
+// Drained limit: L(P) = S per coupling step with a sparse Cholesky factorisation (Eigen) that is
+// reused until the permeability field has changed by more than `refactor_tol` (relative, max
+// over cells) since it was factorised.
+class DrainedPressure {
+ public:
+  DrainedPressure(const FluidGrid& grid, double eta, double refactor_tol);
+  ~DrainedPressure();
+  void set_permeability(const std::vector<double>& kappa);
+  void solve(const std::vector<double>& source);
+  const std::vector<double>& pressure() const { return p_; }
+  long factorizations() const { return factorizations_; }
+  long solves() const { return solves_; }
+
+ private:
+  struct Impl;
+  const FluidGrid& g_;
+  double eta_, tol_;
+  std::vector<double> p_, kappa_factored_;
+  long factorizations_ = 0, solves_ = 0;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace liquefy

@@ -1,0 +1,151 @@
+#include "liquefy/fluid_grid.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "liquefy/error.hpp"
+
+namespace liquefy {
+
+double immersed_volume(double y, double r, double level) {
+  const double h = std::clamp(level - (y - r), 0.0, 2 * r);  // submerged height of the sphere
+  return M_PI * h * h * (3 * r - h) / 3.0;
+}
+
+FluidGrid::FluidGrid(double width, double level, double spacing, double mean_diameter)
+    : width_(width), level_(level), d_mean_(mean_diameter) {
+  if (!(level > 0)) throw Error("fluid grid: level must be above the wall (> 0 m)");
+  if (!(spacing > 0)) throw Error("fluid grid: spacing must be > 0");
+  nx_ = std::max<std::size_t>(3, static_cast<std::size_t>(std::lround(width / spacing)));
+  ny_ = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(level / spacing)));
+  dx_ = width / static_cast<double>(nx_);
+  dy_ = level / static_cast<double>(ny_);
+  for (auto* v : {&phi_, &usx_, &usy_, &r2_, &vol_}) v->assign(size(), 0.0);
+}
+
+FluidGrid::Stencil FluidGrid::stencil(double x, double y) const {
+  Stencil s;
+  double gx = x / dx_ - 0.5;
+  const double fl = std::floor(gx);
+  const double fx = gx - fl;
+  long ix0 = static_cast<long>(fl) % static_cast<long>(nx_);
+  if (ix0 < 0) ix0 += static_cast<long>(nx_);
+  const std::size_t i0 = static_cast<std::size_t>(ix0), i1 = (i0 + 1) % nx_;
+  const double gy = y / dy_ - 0.5;
+  std::size_t j0, j1;
+  double fy;
+  if (gy <= 0) {
+    j0 = j1 = 0;
+    fy = 0;
+  } else if (gy >= static_cast<double>(ny_ - 1)) {
+    j0 = j1 = ny_ - 1;
+    fy = 0;
+  } else {
+    j0 = static_cast<std::size_t>(gy);
+    j1 = j0 + 1;
+    fy = gy - static_cast<double>(j0);
+  }
+  s.c[0] = index(i0, j0); s.w[0] = (1 - fx) * (1 - fy);
+  s.c[1] = index(i1, j0); s.w[1] = fx * (1 - fy);
+  s.c[2] = index(i0, j1); s.w[2] = (1 - fx) * fy;
+  s.c[3] = index(i1, j1); s.w[3] = fx * fy;
+  return s;
+}
+
+double FluidGrid::interpolate(const std::vector<double>& field, double x, double y) const {
+  const Stencil s = stencil(x, y);
+  double v = 0;
+  for (int k = 0; k < 4; ++k) v += s.w[k] * field[s.c[k]];
+  return v;
+}
+
+void FluidGrid::deposit(const World& w) {
+  std::fill(vol_.begin(), vol_.end(), 0.0);
+  std::fill(usx_.begin(), usx_.end(), 0.0);
+  std::fill(usy_.begin(), usy_.end(), 0.0);
+  std::fill(r2_.begin(), r2_.end(), 0.0);
+  deposited_volume_ = mom_x_ = mom_y_ = 0;
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    if (w.y[i] > level_) continue;
+    const double V = sphere_volume(w.r[i]) * (w.kind[i] == GrainKind::Wall ? 0.5 : 1.0);
+    const Stencil s = stencil(w.x[i], w.y[i]);
+    for (int k = 0; k < 4; ++k) {
+      const double wv = s.w[k] * V;
+      vol_[s.c[k]] += wv;
+      usx_[s.c[k]] += wv * w.vx[i];
+      usy_[s.c[k]] += wv * w.vy[i];
+      r2_[s.c[k]] += wv * w.r[i] * w.r[i];
+    }
+    deposited_volume_ += V;
+    mom_x_ += V * w.vx[i];
+    mom_y_ += V * w.vy[i];
+  }
+  const double cell = dx_ * dy_ * d_mean_;
+  for (std::size_t c = 0; c < size(); ++c) {
+    phi_[c] = 1.0 - vol_[c] / cell;
+    if (vol_[c] > 0) {
+      usx_[c] /= vol_[c];
+      usy_[c] /= vol_[c];
+      r2_[c] /= vol_[c];
+    }
+  }
+  // Empty cells take the mean r^2 of the grid (they only matter through a capped kappa).
+  double r2m = 0, n = 0;
+  for (std::size_t c = 0; c < size(); ++c)
+    if (vol_[c] > 0) {
+      r2m += r2_[c];
+      ++n;
+    }
+  if (n > 0)
+    for (std::size_t c = 0; c < size(); ++c)
+      if (vol_[c] == 0) r2_[c] = r2m / n;
+}
+
+void FluidGrid::divergence(std::vector<double>& div) const {
+  div.assign(size(), 0.0);
+  for (std::size_t iy = 0; iy < ny_; ++iy)
+    for (std::size_t ix = 0; ix < nx_; ++ix) {
+      const std::size_t c = index(ix, iy);
+      const std::size_t e = index((ix + 1) % nx_, iy), wst = index((ix + nx_ - 1) % nx_, iy);
+      const double ue = 0.5 * (usx_[c] + usx_[e]), uw = 0.5 * (usx_[c] + usx_[wst]);
+      const double un = iy + 1 < ny_ ? 0.5 * (usy_[c] + usy_[index(ix, iy + 1)]) : usy_[c];
+      const double us = iy > 0 ? 0.5 * (usy_[c] + usy_[index(ix, iy - 1)]) : 0.0;
+      div[c] = (ue - uw) / dx_ + (un - us) / dy_;
+    }
+}
+
+void FluidGrid::gradient(const std::vector<double>& p, std::vector<double>& gx,
+                         std::vector<double>& gy) const {
+  gx.assign(size(), 0.0);
+  gy.assign(size(), 0.0);
+  for (std::size_t iy = 0; iy < ny_; ++iy)
+    for (std::size_t ix = 0; ix < nx_; ++ix) {
+      const std::size_t c = index(ix, iy);
+      gx[c] = (p[index((ix + 1) % nx_, iy)] - p[index((ix + nx_ - 1) % nx_, iy)]) / (2 * dx_);
+      const double pn = iy + 1 < ny_ ? p[index(ix, iy + 1)] : -p[c];  // P' = 0 on the top face
+      const double ps = iy > 0 ? p[index(ix, iy - 1)] : p[c];         // no flow at the wall
+      gy[c] = (pn - ps) / (2 * dy_);
+    }
+}
+
+void FluidGrid::apply_forces(World& w, const std::vector<double>& gx, const std::vector<double>& gy,
+                             const std::vector<double>* base_fy) const {
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    w.fx_ext[i] = 0;
+    w.fy_ext[i] = base_fy ? (*base_fy)[i] : 0.0;
+    if (w.kind[i] != GrainKind::Free || w.y[i] > level_) continue;
+    const Stencil s = stencil(w.x[i], w.y[i]);
+    double ax = 0, ay = 0, ph = 0;
+    for (int k = 0; k < 4; ++k) {
+      ax += s.w[k] * gx[s.c[k]];
+      ay += s.w[k] * gy[s.c[k]];
+      ph += s.w[k] * phi_[s.c[k]];
+    }
+    const double f = sphere_volume(w.r[i]) / std::max(1.0 - ph, 1e-3);
+    w.fx_ext[i] = -ax * f;
+    w.fy_ext[i] += -ay * f;
+  }
+}
+
+}  // namespace liquefy

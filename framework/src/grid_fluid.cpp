@@ -1,0 +1,133 @@
+#include "liquefy/grid_fluid.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "liquefy/error.hpp"
+#include "liquefy/output.hpp"
+
+namespace liquefy {
+
+void GridFluid::declare_common(OptionSet& o) {
+  o.real("rho_f", 1000.0, "kg/m^3", "Fluid density", Range::non_negative())
+      .real("beta", 4.5e-10, "1/Pa", "Fluid compressibility", Range::positive())
+      .real("eta", 1e-3, "Pa s", "Fluid dynamic viscosity", Range::positive())
+      .real("level", 0.0, "m", "Fluid level; <= 0 puts it at the initial top of the grains")
+      .real("spacing", 0.0, "m", "Grid spacing; 0 = 2 mean grain diameters (the paper's)",
+            Range::non_negative())
+      .real("phi_c", 0.429, "1",
+            "Porosity after compaction, for the predicted front speed (Eq. 25) in check/summary",
+            Range::fraction_open());
+}
+
+GridFluid::GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::string name)
+    : beta_(p.real("beta")), eta_(p.real("eta")), log_(std::move(log)), params_(p),
+      name_(std::move(name)), rho_f_(p.real("rho_f")), level_(p.real("level")),
+      spacing_(p.real("spacing")), phi_c_(p.real("phi_c")) {}
+
+GridFluid::~GridFluid() = default;
+
+void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
+  perm_ = permeability;
+  if (!perm_) throw Error("[fluid] " + name_ + ": needs a [permeability] section");
+  double top = -1e300, base = 1e300, dsum = 0, dmax = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    base = std::min(base, w.y[i] - w.r[i]);
+    if (w.kind[i] != GrainKind::Free) continue;
+    top = std::max(top, w.y[i] + w.r[i]);
+    dsum += 2 * w.r[i];
+    dmax = std::max(dmax, 2 * w.r[i]);
+    ++n;
+  }
+  if (n == 0) throw Error("[fluid] " + name_ + ": no free grains");
+  const double dmean = dsum / static_cast<double>(n);
+  if (level_ <= 0) {
+    level_ = top;
+    log_->info("fluid level set to the top of the highest grain: {:.4f} m", level_);
+  }
+  if (level_ <= std::max(base, 0.0))
+    params_.fail("level", "the fluid level lies below the grains' base (" + std::to_string(std::max(base, 0.0)) + " m)");
+  const double h = spacing_ > 0 ? spacing_ : 2 * dmean;
+  if (h < dmax)
+    params_.fail("spacing", "grid spacing " + std::to_string(h) + " m is smaller than a grain (" +
+                                "largest diameter " + std::to_string(dmax) + " m)");
+  grid_ = FluidGrid(w.width, level_, h, dmean);
+  p_.assign(grid_.size(), 0.0);
+  kappa_.assign(grid_.size(), 0.0);
+  log_->info("{}: grid {} x {} cells of {:.4f} x {:.4f} m; {}", name_, grid_.nx(), grid_.ny(),
+             grid_.dx(), grid_.dy(), perm_->describe());
+}
+
+void GridFluid::update(World& w, double t, double dt) {
+  grid_.deposit(w);
+  perm_->evaluate(grid_.phi().data(), grid_.r2().data(), kappa_.data(), grid_.size());
+  grid_.divergence(div_);
+  prepare(w);
+  if (dt > 0) solve(t, dt);
+  grid_.gradient(p_, gx_, gy_);
+  buoy_.resize(w.size());
+  const double g = -w.gravity;
+  for (std::size_t i = 0; i < w.size(); ++i)
+    buoy_[i] = w.kind[i] == GrainKind::Free ? rho_f_ * g * immersed_volume(w.y[i], w.r[i], level_) : 0.0;
+  grid_.apply_forces(w, gx_, gy_, &buoy_);
+}
+
+std::string GridFluid::check_report(const FluidCheckInput& in) const {
+  std::ostringstream o;
+  o.precision(4);
+  const double phi0 = in.porosity > 0 ? in.porosity : 0.434;
+  const double k0 = in.permeability ? in.permeability->kappa0() : 0.0;
+  if (k0 <= 0) return "fluid           (no permeability law)\n";
+  const double D = k0 / (beta_ * eta_ * phi0);
+  const double h = in.height;
+  const double dx = spacing_ > 0 ? spacing_ : 4 * in.r_mean;
+  const double dtc = in.dt * static_cast<double>(in.every);
+  const double grad_sigma0 = (1 - phi0) * (in.rho_s - rho_f_) * in.gravity;  // Eq. 6
+  const double usy = k0 / eta_ * grad_sigma0;                               // Eq. 22
+  const double ufront = (phi0 - 1) / (phi0 - phi_c_) * usy;                  // Eq. 25
+  const double tau = in.rho_s * (1 - phi0) * k0 / eta_;  // grain relaxation under Darcy drag
+  o << "fluid           " << name_ << ", " << in.permeability->describe() << "\n";
+  o << "  D             " << D << " m^2/s (kappa0 / (beta eta phi0), phi0 = " << phi0
+    << (in.porosity > 0 ? "" : " assumed") << ")\n";
+  if (h > 0) {
+    const double td = h * h / D;
+    o << "  t_d           " << td << " s (h = " << h << " m)\n";
+    if (in.period > 0) {
+      const double De = td / in.period;
+      o << "  De            " << De << " (t_d / T)\n";
+      if (drained() && De > 0.1)
+        o << "  WARNING       De = " << De << " is not << 1 (threshold 0.1): the drained model "
+          << "drops the storage term that matters here; use dpp\n";
+    }
+    if (dtc > 0.1 * td)
+      o << "  WARNING       coupling interval " << dtc << " s exceeds a tenth of the diffusion "
+        << "time " << td << " s: the pressure lags the grains; lower [fluid] every\n";
+  }
+  o << "  stability     D dt_c / dx^2 = " << D * dtc / (dx * dx) << " (explicit diffusion "
+    << "would need <= 0.25; CVODE's BDF is implicit)\n";
+  o << "  coupling      every " << in.every << " steps = " << dtc << " s; Darcy relaxation "
+    << "time of a grain " << tau << " s\n";
+  if (dtc > tau)
+    o << "  WARNING       the coupling interval exceeds the grains' Darcy relaxation time: the "
+      << "explicit coupling is unstable; lower [fluid] every\n";
+  o << "  u_sy          " << usy << " m/s (Eq. 22, grad sigma0 = " << grad_sigma0 << " Pa/m)\n";
+  o << "  u_front       " << ufront << " m/s (Eq. 25, phi_c = " << phi_c_ << ")\n";
+  if (h > 0) o << "  front crosses " << h / std::abs(ufront) << " s after compaction starts\n";
+  return o.str();
+}
+
+void GridFluid::summarize(Summary& s) const {
+  s.set("fluid.model", name_);
+  s.set("fluid.level_m", level_);
+  s.set("fluid.grid_nx", static_cast<long long>(grid_.nx()));
+  s.set("fluid.grid_ny", static_cast<long long>(grid_.ny()));
+  s.set("fluid.dx_m", grid_.dx());
+  s.set("fluid.dy_m", grid_.dy());
+  if (perm_) s.set("fluid.permeability", perm_->describe());
+}
+
+}  // namespace liquefy

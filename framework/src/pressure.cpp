@@ -1,0 +1,255 @@
+#include "liquefy/pressure.hpp"
+
+#include <cvode/cvode.h>
+#include <nvector/nvector_serial.h>
+#include <sunlinsol/sunlinsol_klu.h>
+#include <sunmatrix/sunmatrix_sparse.h>
+
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+
+#include "liquefy/error.hpp"
+
+namespace liquefy {
+
+// ------------------------------------------------------------------ operator
+
+void FvOperator::assemble(const FluidGrid& g, const std::vector<double>& kappa, double eta) {
+  const std::size_t nx = g.nx(), ny = g.ny(), cells = g.size();
+  for (auto* v : {&w, &e, &s, &n, &c}) v->assign(cells, 0.0);
+  const double ix2 = 1.0 / (g.dx() * g.dx()), iy2 = 1.0 / (g.dy() * g.dy());
+  auto harm = [](double a, double b) { return a + b > 0 ? 2 * a * b / (a + b) : 0.0; };
+  for (std::size_t iy = 0; iy < ny; ++iy)
+    for (std::size_t ix = 0; ix < nx; ++ix) {
+      const std::size_t k = g.index(ix, iy);
+      const double kc = kappa[k];
+      w[k] = harm(kc, kappa[g.index((ix + nx - 1) % nx, iy)]) / eta * ix2;
+      e[k] = harm(kc, kappa[g.index((ix + 1) % nx, iy)]) / eta * ix2;
+      s[k] = iy > 0 ? harm(kc, kappa[g.index(ix, iy - 1)]) / eta * iy2 : 0.0;  // no flow
+      const double top = iy + 1 == ny ? 2.0 * kc / eta * iy2 : 0.0;  // P' = 0, dy/2 away
+      this->n[k] = iy + 1 < ny ? harm(kc, kappa[g.index(ix, iy + 1)]) / eta * iy2 : 0.0;
+      c[k] = -(w[k] + e[k] + s[k] + this->n[k] + top);
+    }
+}
+
+void FvOperator::apply(const FluidGrid& g, const double* p, double* out) const {
+  const std::size_t nx = g.nx(), ny = g.ny();
+  for (std::size_t iy = 0; iy < ny; ++iy)
+    for (std::size_t ix = 0; ix < nx; ++ix) {
+      const std::size_t k = g.index(ix, iy);
+      double v = c[k] * p[k] + w[k] * p[g.index((ix + nx - 1) % nx, iy)] +
+                 e[k] * p[g.index((ix + 1) % nx, iy)];
+      if (iy > 0) v += s[k] * p[g.index(ix, iy - 1)];
+      if (iy + 1 < ny) v += n[k] * p[g.index(ix, iy + 1)];
+      out[k] = v;
+    }
+}
+
+// Row k of the operator as sorted (column, value) pairs.
+static int operator_row(const FluidGrid& g, const FvOperator& op, std::size_t k,
+                        std::array<std::pair<std::size_t, double>, 5>& row) {
+  const std::size_t nx = g.nx(), ny = g.ny(), ix = k % nx, iy = k / nx;
+  int m = 0;
+  row[m++] = {k, op.c[k]};
+  row[m++] = {g.index((ix + nx - 1) % nx, iy), op.w[k]};
+  row[m++] = {g.index((ix + 1) % nx, iy), op.e[k]};
+  if (iy > 0) row[m++] = {g.index(ix, iy - 1), op.s[k]};
+  if (iy + 1 < ny) row[m++] = {g.index(ix, iy + 1), op.n[k]};
+  std::sort(row.begin(), row.begin() + m);
+  return m;
+}
+
+// ------------------------------------------------------------------ CVODE
+
+struct PressureDiffusion::Cvode {
+  SUNContext ctx = nullptr;
+  N_Vector y = nullptr;
+  void* mem = nullptr;
+  SUNMatrix A = nullptr;
+  SUNLinearSolver LS = nullptr;
+  std::string last_error;
+
+  static int rhs(sunrealtype, N_Vector y, N_Vector ydot, void* ud) {
+    auto* self = static_cast<PressureDiffusion*>(ud);
+    const double* p = N_VGetArrayPointer(y);
+    double* f = N_VGetArrayPointer(ydot);
+    self->op_.apply(self->g_, p, f);
+    const std::size_t n = self->g_.size();
+    for (std::size_t k = 0; k < n; ++k) f[k] = (f[k] - self->source_[k]) / self->storage_[k];
+    ++self->stats_.rhs;
+    return 0;
+  }
+
+  static int jac(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* ud, N_Vector, N_Vector,
+                 N_Vector) {
+    auto* self = static_cast<PressureDiffusion*>(ud);
+    const FluidGrid& g = self->g_;
+    sunindextype* rp = SUNSparseMatrix_IndexPointers(J);
+    sunindextype* ci = SUNSparseMatrix_IndexValues(J);
+    sunrealtype* v = SUNSparseMatrix_Data(J);
+    std::array<std::pair<std::size_t, double>, 5> row;
+    sunindextype nz = 0;
+    for (std::size_t k = 0; k < g.size(); ++k) {
+      rp[k] = nz;
+      const int m = operator_row(g, self->op_, k, row);
+      for (int q = 0; q < m; ++q) {
+        ci[nz] = static_cast<sunindextype>(row[q].first);
+        v[nz] = row[q].second / self->storage_[k];
+        ++nz;
+      }
+    }
+    rp[g.size()] = nz;
+    ++self->stats_.jacobians;
+    return 0;
+  }
+
+  static void on_error(int, const char* module, const char* function, char* msg, void* ud) {
+    auto* cv = static_cast<Cvode*>(ud);
+    cv->last_error = std::string(module) + "/" + function + ": " + msg;
+  }
+};
+
+PressureDiffusion::PressureDiffusion(const FluidGrid& grid, double beta, double eta, double rtol,
+                                     double atol, long max_steps)
+    : g_(grid), beta_(beta), eta_(eta), cv_(std::make_unique<Cvode>()) {
+  const auto n = static_cast<sunindextype>(g_.size());
+  p_.assign(g_.size(), 0.0);
+  source_.assign(g_.size(), 0.0);
+  storage_.assign(g_.size(), beta_);
+  op_.assemble(g_, std::vector<double>(g_.size(), 0.0), eta_);
+  auto check = [](bool ok, const char* what) {
+    if (!ok) throw Error(std::string("CVODE set-up failed: ") + what);
+  };
+  check(SUNContext_Create(nullptr, &cv_->ctx) == 0, "SUNContext_Create");
+  cv_->y = N_VNew_Serial(n, cv_->ctx);
+  check(cv_->y, "N_VNew_Serial");
+  cv_->mem = CVodeCreate(CV_BDF, cv_->ctx);
+  check(cv_->mem, "CVodeCreate");
+  check(CVodeSetErrHandlerFn(cv_->mem, &Cvode::on_error, cv_.get()) == CV_SUCCESS, "error handler");
+  check(CVodeInit(cv_->mem, &Cvode::rhs, 0.0, cv_->y) == CV_SUCCESS, "CVodeInit");
+  check(CVodeSetUserData(cv_->mem, this) == CV_SUCCESS, "CVodeSetUserData");
+  check(CVodeSStolerances(cv_->mem, rtol, atol) == CV_SUCCESS, "tolerances");
+  check(CVodeSetMaxNumSteps(cv_->mem, max_steps) == CV_SUCCESS, "max steps");
+  cv_->A = SUNSparseMatrix(n, n, 5 * n, CSR_MAT, cv_->ctx);
+  check(cv_->A, "SUNSparseMatrix");
+  cv_->LS = SUNLinSol_KLU(cv_->y, cv_->A, cv_->ctx);
+  check(cv_->LS, "SUNLinSol_KLU");
+  check(CVodeSetLinearSolver(cv_->mem, cv_->LS, cv_->A) == CV_SUCCESS, "linear solver");
+  check(CVodeSetJacFn(cv_->mem, &Cvode::jac) == CV_SUCCESS, "Jacobian");
+}
+
+PressureDiffusion::~PressureDiffusion() {
+  if (cv_->mem) CVodeFree(&cv_->mem);
+  if (cv_->LS) SUNLinSolFree(cv_->LS);
+  if (cv_->A) SUNMatDestroy(cv_->A);
+  if (cv_->y) N_VDestroy(cv_->y);
+  if (cv_->ctx) SUNContext_Free(&cv_->ctx);
+}
+
+void PressureDiffusion::set_coefficients(const std::vector<double>& phi,
+                                         const std::vector<double>& kappa) {
+  for (std::size_t k = 0; k < g_.size(); ++k) storage_[k] = std::max(phi[k], 0.05) * beta_;
+  op_.assemble(g_, kappa, eta_);
+  jac_stale_ = true;
+}
+
+void PressureDiffusion::advance(double t0, double t1) {
+  if (!(t1 > t0)) return;
+  double* y = N_VGetArrayPointer(cv_->y);
+  std::copy(p_.begin(), p_.end(), y);
+  // The source and the coefficients changed at t0: restart the BDF history there.
+  CVodeReInit(cv_->mem, t0, cv_->y);
+  CVodeSetStopTime(cv_->mem, t1);
+  sunrealtype t = t0;
+  cv_->last_error.clear();
+  const int flag = CVode(cv_->mem, t1, cv_->y, &t, CV_NORMAL);
+  long nst = 0, nls = 0, netf = 0;
+  CVodeGetNumSteps(cv_->mem, &nst);
+  CVodeGetNumLinSolvSetups(cv_->mem, &nls);
+  CVodeGetNumErrTestFails(cv_->mem, &netf);
+  stats_.steps += nst;
+  stats_.linear_setups += nls;
+  stats_.failures += netf;
+  ++stats_.advances;
+  if (flag < 0) {
+    // Name the cell where CVODE's weighted local error is largest.
+    N_Vector ele = N_VClone(cv_->y), ew = N_VClone(cv_->y);
+    CVodeGetEstLocalErrors(cv_->mem, ele);
+    CVodeGetErrWeights(cv_->mem, ew);
+    const double* a = N_VGetArrayPointer(ele);
+    const double* b = N_VGetArrayPointer(ew);
+    std::size_t worst = 0;
+    double wv = -1;
+    for (std::size_t k = 0; k < g_.size(); ++k)
+      if (std::abs(a[k] * b[k]) > wv) {
+        wv = std::abs(a[k] * b[k]);
+        worst = k;
+      }
+    N_VDestroy(ele);
+    N_VDestroy(ew);
+    char* name = CVodeGetReturnFlagName(flag);
+    std::ostringstream m;
+    m << "pore-pressure solver (CVODE) failed with " << name << " at t = " << t << " s (advancing "
+      << t0 << " -> " << t1 << " s); largest local error in cell (" << worst % g_.nx() << ", "
+      << worst / g_.nx() << ") at x = " << (static_cast<double>(worst % g_.nx()) + 0.5) * g_.dx()
+      << " m, y = " << g_.yc(worst / g_.nx()) << " m";
+    if (!cv_->last_error.empty()) m << ": " << cv_->last_error;
+    std::free(name);
+    throw Error(m.str());
+  }
+  std::copy(y, y + g_.size(), p_.begin());
+}
+
+// ------------------------------------------------------------------ drained (Eigen)
+
+struct DrainedPressure::Impl {
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+  FvOperator op;
+};
+
+DrainedPressure::DrainedPressure(const FluidGrid& grid, double eta, double refactor_tol)
+    : g_(grid), eta_(eta), tol_(refactor_tol), impl_(std::make_unique<Impl>()) {
+  p_.assign(g_.size(), 0.0);
+}
+
+DrainedPressure::~DrainedPressure() = default;
+
+void DrainedPressure::set_permeability(const std::vector<double>& kappa) {
+  if (kappa_factored_.size() == kappa.size()) {
+    double change = 0;
+    for (std::size_t k = 0; k < kappa.size(); ++k)
+      change = std::max(change, std::abs(kappa[k] - kappa_factored_[k]) / kappa_factored_[k]);
+    if (change <= tol_) return;  // reuse the factorisation
+  }
+  impl_->op.assemble(g_, kappa, eta_);
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(5 * g_.size());
+  std::array<std::pair<std::size_t, double>, 5> row;
+  for (std::size_t k = 0; k < g_.size(); ++k) {
+    const int m = operator_row(g_, impl_->op, k, row);
+    for (int q = 0; q < m; ++q)
+      t.emplace_back(static_cast<int>(k), static_cast<int>(row[q].first), -row[q].second);
+  }
+  const auto n = static_cast<Eigen::Index>(g_.size());
+  Eigen::SparseMatrix<double> A(n, n);
+  A.setFromTriplets(t.begin(), t.end());  // -L: symmetric positive definite (Dirichlet top)
+  impl_->ldlt.compute(A);
+  if (impl_->ldlt.info() != Eigen::Success)
+    throw Error("drained pressure: factorisation of the Poisson operator failed");
+  kappa_factored_ = kappa;
+  ++factorizations_;
+}
+
+void DrainedPressure::solve(const std::vector<double>& source) {
+  Eigen::Map<const Eigen::VectorXd> s(source.data(), static_cast<Eigen::Index>(source.size()));
+  Eigen::VectorXd x = impl_->ldlt.solve(-s);  // -L P = -S
+  std::copy(x.data(), x.data() + x.size(), p_.begin());
+  ++solves_;
+}
+
+}  // namespace liquefy

@@ -1,0 +1,79 @@
+// kozeny-carman — permeability from porosity (paper Eq. 19; physics.md §3):
+//
+//   kappa = alpha r2 phi^3 / (1 - phi)^2,   r2 the local mean of squared radii,
+//   kappa0 = alpha <r>^2 phi0^3 / (1 - phi0)^2   (alpha = 9.56e-6 <-> kappa0 = 6.1e-11 m^2).
+//
+// Give kappa0 (default; alpha follows) or alpha (kappa0 follows); both are logged. Near the free
+// surface cells hold few grains and kappa diverges as phi -> 1: phi is capped at phi_max
+// (kappa_max = kappa(phi_max)), a choice the validation shows the headline results do not
+// depend on. Parameters: kappa0 [m^2], alpha [1], phi0 [1], r_ref [m], phi_max [1].
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "liquefy/plugin.hpp"
+
+#include <spdlog/spdlog.h>
+
+namespace liquefy {
+namespace {
+
+double carman(double phi) { return phi * phi * phi / ((1 - phi) * (1 - phi)); }
+
+class KozenyCarman final : public PermeabilityLaw {
+ public:
+  KozenyCarman(const Params& p, const PluginContext& ctx)
+      : phi0_(p.real("phi0")), r_ref_(p.real("r_ref")), phi_max_(p.real("phi_max")) {
+    const bool alpha_given = !p.is_default("alpha");
+    if (alpha_given) {
+      p.require(p.real("alpha") > 0, "alpha", "must be > 0 (the Kozeny-Carman prefactor)");
+      if (!p.is_default("kappa0")) p.fail("alpha", "give alpha or kappa0, not both");
+      alpha_ = p.real("alpha");
+      kappa0_ = alpha_ * r_ref_ * r_ref_ * carman(phi0_);
+    } else {
+      kappa0_ = p.real("kappa0");
+      alpha_ = kappa0_ / (r_ref_ * r_ref_ * carman(phi0_));
+    }
+    p.require(phi_max_ > phi0_, "phi_max", "must exceed the reference porosity phi0");
+    if (ctx.log) ctx.log->info("{}", describe());
+  }
+
+  void evaluate(const double* phi, const double* r2, double* kappa, std::size_t n) const override {
+    for (std::size_t c = 0; c < n; ++c) {
+      const double f = std::clamp(phi[c], 1e-6, phi_max_);
+      kappa[c] = alpha_ * r2[c] * carman(f);
+    }
+  }
+  double kappa0() const override { return kappa0_; }
+  std::string describe() const override {
+    std::ostringstream o;
+    o.precision(4);
+    o << "Kozeny-Carman: alpha = " << alpha_ << ", kappa0 = " << kappa0_ << " m^2 at phi0 = "
+      << phi0_ << ", <r> = " << r_ref_ << " m; phi capped at " << phi_max_ << " (kappa <= "
+      << alpha_ * r_ref_ * r_ref_ * carman(phi_max_) << " m^2)";
+    return o.str();
+  }
+
+ private:
+  double phi0_, r_ref_, phi_max_, alpha_ = 0, kappa0_ = 0;
+};
+
+void declare(OptionSet& o) {
+  o.real("kappa0", 6.1e-11, "m^2", "Permeability at phi0 and r_ref (alpha follows)",
+         Range::positive())
+      .real("alpha", 0.0, "1", "Prefactor alpha (give it instead of kappa0; must be > 0)")
+      .real("phi0", 0.434, "1", "Reference porosity of kappa0", Range::fraction_open())
+      .real("r_ref", 0.005, "m", "Reference (mean) grain radius of kappa0", Range::positive())
+      .real("phi_max", 0.8, "1", "Porosity cap near the free surface", Range::fraction_open());
+}
+
+std::unique_ptr<Plugin> create(const Params& p, const PluginContext& ctx) {
+  return std::make_unique<KozenyCarman>(p, ctx);
+}
+
+}  // namespace
+}  // namespace liquefy
+
+LIQUEFY_PLUGIN("kozeny-carman", ::liquefy::Role::Permeability,
+               "Kozeny-Carman kappa = alpha r^2 phi^3 / (1 - phi)^2 with a porosity cap (Eq. 19)",
+               ::liquefy::declare, ::liquefy::create)

@@ -1,0 +1,275 @@
+// Pore-pressure numerics against closed forms (physics.md §3-5): Terzaghi consolidation,
+// manufactured solutions (spatial order, temporal error against the CVODE tolerance),
+// conservation, Darcy settling of a contact-free suspension, drained vs transient, and the
+// grain <-> grid interpolation.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <random>
+
+#include "liquefy/fluid_grid.hpp"
+#include "liquefy/pressure.hpp"
+#include "support.hpp"
+
+using namespace liquefy;
+using namespace liquefy::test;
+
+namespace {
+
+constexpr double kBeta = 4.5e-10, kEta = 1e-3, kKappa = 6.1e-11;
+
+// Terzaghi: drained top, sealed base, uniform P0 at t = 0 over height H, c = kappa/(eta phi beta).
+double terzaghi(double z, double t, double H, double c, double P0) {
+  double p = 0;
+  for (int m = 0; m < 400; ++m) {
+    const double M = M_PI * (2 * m + 1) / 2;
+    p += 2 * P0 / M * std::sin(M * z / H) * std::exp(-M * M * c * t / (H * H));
+  }
+  return p;
+}
+
+// A grid with no grains: phi = 1, uniform kappa.
+struct Column {
+  FluidGrid grid;
+  std::vector<double> phi, kappa;
+  Column(double H, double spacing, double width = 0.06)
+      : grid(width, H, spacing, 0.01), phi(grid.size(), 1.0), kappa(grid.size(), kKappa) {}
+};
+
+double terzaghi_error(double spacing, double rtol, double t_frac, double* t_used = nullptr) {
+  const double H = 0.28, P0 = 1000.0, c = kKappa / (kEta * kBeta);
+  Column col(H, spacing);
+  PressureDiffusion s(col.grid, kBeta, kEta, rtol, 1e-9 * P0, 100000);
+  s.set_coefficients(col.phi, col.kappa);
+  s.pressure().assign(col.grid.size(), P0);
+  const double T = t_frac * H * H / c;
+  s.advance(0.0, T);
+  if (t_used) *t_used = T;
+  double worst = 0;
+  for (std::size_t iy = 0; iy < col.grid.ny(); ++iy)
+    for (std::size_t ix = 0; ix < col.grid.nx(); ++ix) {
+      const double z = H - col.grid.yc(iy);
+      worst = std::max(worst, std::abs(s.pressure()[col.grid.index(ix, iy)] - terzaghi(z, T, H, c, P0)));
+    }
+  return worst / P0;
+}
+
+}  // namespace
+
+TEST_CASE("Terzaghi consolidation: pressure error below 1 % of P0 at several times", "[fluid][physics]") {
+  // 1 cm cells (28 over the column; the scene's grid is 2 cm): the initial jump at the drained
+  // top is the hardest part, and 1 % of P0 is reached from t = 0.02 H^2/c on.
+  for (double f : {0.02, 0.1, 0.3, 1.0}) {
+    const double err = terzaghi_error(0.01, 1e-8, f);
+    INFO("t = " << f << " H^2/c: max error " << err << " P0");
+    CHECK(err < 0.01);
+  }
+}
+
+TEST_CASE("manufactured steady solution: second-order in space", "[fluid][physics]") {
+  // P = P0 cos(pi y / 2H) (1 + cos(2 pi x / L) / 2) satisfies P(H) = 0, dP/dy(0) = 0 and
+  // periodicity; its source S = div(kappa/eta grad P) is imposed and the drained solver (the
+  // same operator as dpp) must recover P with an error falling as h^2.
+  const double H = 0.28, L = 0.24, P0 = 500;
+  std::vector<double> errs;
+  for (double h : {0.04, 0.02, 0.01}) {
+    FluidGrid g(L, H, h, 0.01);
+    std::vector<double> kappa(g.size(), kKappa), S(g.size()), exact(g.size());
+    const double a = M_PI / (2 * H), b = 2 * M_PI / L;
+    for (std::size_t iy = 0; iy < g.ny(); ++iy)
+      for (std::size_t ix = 0; ix < g.nx(); ++ix) {
+        const double x = (static_cast<double>(ix) + 0.5) * g.dx(), y = g.yc(iy);
+        const std::size_t k = g.index(ix, iy);
+        exact[k] = P0 * std::cos(a * y) * (1 + 0.5 * std::cos(b * x));
+        S[k] = -kKappa / kEta * P0 * std::cos(a * y) * (a * a * (1 + 0.5 * std::cos(b * x)) + 0.5 * b * b * std::cos(b * x));
+      }
+    DrainedPressure d(g, kEta, 0.0);
+    d.set_permeability(kappa);
+    d.solve(S);
+    double e = 0;
+    for (std::size_t k = 0; k < g.size(); ++k) e = std::max(e, std::abs(d.pressure()[k] - exact[k]));
+    errs.push_back(e / P0);
+  }
+  const double p1 = std::log2(errs[0] / errs[1]), p2 = std::log2(errs[1] / errs[2]);
+  INFO("errors " << errs[0] << " " << errs[1] << " " << errs[2] << "; orders " << p1 << " " << p2);
+  CHECK(p1 > 1.8);
+  CHECK(p2 > 1.8);
+  CHECK(p1 < 2.3);
+  CHECK(p2 < 2.3);
+}
+
+TEST_CASE("temporal error follows the CVODE tolerance", "[fluid][physics]") {
+  // Same grid, same time; the reference is rtol = 1e-11. Tightening rtol by 100 must cut the
+  // difference to the reference by at least 10 (BDF's error control is not exactly linear).
+  const double H = 0.28, P0 = 1000.0, c = kKappa / (kEta * kBeta);
+  auto run = [&](double rtol) {
+    Column col(H, 0.02);
+    PressureDiffusion s(col.grid, kBeta, kEta, rtol, 1e-12 * P0, 1000000);
+    s.set_coefficients(col.phi, col.kappa);
+    s.pressure().assign(col.grid.size(), P0);
+    s.advance(0.0, 0.1 * H * H / c);
+    return s.pressure();
+  };
+  auto ref = run(1e-11);
+  std::vector<double> e;
+  for (double rtol : {1e-3, 1e-5, 1e-7}) {
+    auto p = run(rtol);
+    double m = 0;
+    for (std::size_t k = 0; k < p.size(); ++k) m = std::max(m, std::abs(p[k] - ref[k]));
+    e.push_back(m / P0);
+  }
+  INFO("errors at rtol 1e-3, 1e-5, 1e-7: " << e[0] << " " << e[1] << " " << e[2]);
+  CHECK(e[1] < 0.1 * e[0]);
+  CHECK(e[2] < 0.1 * e[1]);
+  CHECK(e[0] < 1e-2);
+}
+
+TEST_CASE("conservation: fluid leaving through the top equals the solid volume flux", "[fluid][physics]") {
+  // Grains of a lattice all moving down at u over a resting wall: div u_s integrates to -u L d
+  // (the bottom row's face), so the drained pressure must push u L d of fluid per second out
+  // through the top face (discrete Darcy flux of the top row), to solver round-off.
+  World w;
+  w.width = 0.24;
+  const double u = 1e-3, r = 0.005;
+  for (int c = 0; c < 24; ++c) w.add_grain(GrainKind::Wall, 0.005 + 0.01 * c, 0.0, r, 2640);
+  for (int row = 0; row < 10; ++row)
+    for (int c = 0; c < 20; ++c) {
+      auto i = w.add_grain(GrainKind::Free, 0.006 + 0.012 * c, 0.012 + 0.012 * row, r, 2640);
+      w.vy[i] = -u;
+    }
+  FluidGrid g(w.width, 0.13, 0.02, 0.01);
+  g.deposit(w);
+  std::vector<double> div, kappa(g.size(), kKappa);
+  g.divergence(div);
+  DrainedPressure d(g, kEta, 0.0);
+  d.set_permeability(kappa);
+  d.solve(div);
+  double source = 0, outflow = 0;
+  const double depth = 0.01;  // the monolayer cell is one mean diameter thick
+  for (std::size_t k = 0; k < g.size(); ++k) source += div[k] * g.dx() * g.dy() * depth;
+  for (std::size_t ix = 0; ix < g.nx(); ++ix) {
+    const std::size_t k = g.index(ix, g.ny() - 1);
+    outflow += kKappa / kEta * d.pressure()[k] / (0.5 * g.dy()) * g.dx() * depth;  // q = -k/eta dP/dy
+  }
+  INFO("source " << source << " m^3/s, outflow " << outflow << " m^3/s");
+  // Bottom cells average the wall's zero velocity with the grains': the integral is -u L d times
+  // the moving fraction of the bottom face; the identity outflow = -source is exact.
+  CHECK(outflow == Approx(-source).epsilon(1e-9));
+  CHECK(source < 0);
+  CHECK(-source == Approx(u * w.width * depth).epsilon(0.5));
+}
+
+TEST_CASE("grain <-> grid interpolation conserves solid volume and momentum", "[fluid]") {
+  World w;
+  w.width = 0.3;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> ux(0, 0.3), uy(0.0, 0.2), uv(-1, 1), ur(0.004, 0.006);
+  for (int i = 0; i < 300; ++i) {
+    auto k = w.add_grain(GrainKind::Free, ux(rng), uy(rng), ur(rng), 2640);
+    w.vx[k] = uv(rng);
+    w.vy[k] = uv(rng);
+  }
+  FluidGrid g(w.width, 0.25, 0.02, 0.01);
+  g.deposit(w);
+  double V = 0, Mx = 0, My = 0;
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    const double v = sphere_volume(w.r[i]);
+    V += v; Mx += v * w.vx[i]; My += v * w.vy[i];
+  }
+  double Vg = 0, Mxg = 0, Myg = 0;
+  for (std::size_t c = 0; c < g.size(); ++c) {
+    Vg += g.solid_volume()[c];
+    Mxg += g.solid_volume()[c] * g.usx()[c];
+    Myg += g.solid_volume()[c] * g.usy()[c];
+  }
+  CHECK(Vg == Approx(V).epsilon(1e-13));
+  CHECK(Mxg == Approx(Mx).epsilon(1e-12));
+  CHECK(Myg == Approx(My).epsilon(1e-12));
+  // back to the grains with the same weights (the transpose): sum V_i u~_i = sum V_i u_i
+  double Mb = 0;
+  for (std::size_t i = 0; i < w.size(); ++i) Mb += sphere_volume(w.r[i]) * g.interpolate(g.usx(), w.x[i], w.y[i]);
+  CHECK(Mb == Approx(Mx).epsilon(1e-12));
+}
+
+TEST_CASE("drained vs transient: agree at De << 1, diverge as De -> 1", "[fluid][physics]") {
+  // A source oscillating with period T in the lower half of the column; De = t_d / T.
+  const double H = 0.28, c = kKappa / (kEta * kBeta), td = H * H / c;
+  auto gap = [&](double De) {
+    Column col(H, 0.02);
+    std::vector<double> S(col.grid.size(), 0.0);
+    PressureDiffusion s(col.grid, kBeta, kEta, 1e-8, 1e-9, 100000);
+    s.set_coefficients(col.phi, col.kappa);
+    DrainedPressure d(col.grid, kEta, 0.0);
+    d.set_permeability(col.kappa);
+    const double T = td / De;
+    const int n = 400;
+    double worst = 0, scale = 0;
+    for (int k = 0; k < n; ++k) {
+      const double t0 = T * k / n, t1 = T * (k + 1) / n, tm = 0.5 * (t0 + t1);
+      for (std::size_t iy = 0; iy < col.grid.ny(); ++iy)
+        for (std::size_t ix = 0; ix < col.grid.nx(); ++ix)
+          S[col.grid.index(ix, iy)] = col.grid.yc(iy) < H / 2 ? -1e-3 * std::sin(2 * M_PI * tm / T) : 0.0;
+      s.set_source(S);
+      s.advance(t0, t1);
+      d.solve(S);
+      if (k > n / 4)  // after the start-up transient
+        for (std::size_t q = 0; q < S.size(); ++q) {
+          worst = std::max(worst, std::abs(s.pressure()[q] - d.pressure()[q]));
+          scale = std::max(scale, std::abs(d.pressure()[q]));
+        }
+    }
+    return worst / scale;
+  };
+  const double small = gap(1e-3), large = gap(0.5);
+  INFO("relative difference at De = 1e-3: " << small << ", at De = 0.5: " << large);
+  CHECK(small < 0.02);
+  CHECK(large > 0.2);
+}
+
+TEST_CASE("Darcy settling: a contact-free suspension settles at (kappa/eta)(1 - phi)(rho_s - rho_f) g",
+          "[fluid][physics]") {
+  // 24 x 15 grains (d = 8 mm, 2 mm gaps: no contact) over the wall, dpp with a uniform kappa.
+  // Once the pressure gradient carries the grains' buoyant weight, the middle rows fall at the
+  // Darcy speed. 5 %: discretisation of the boundary rows (measured: 1-2 %).
+  DemRig rig("linear-spring-dashpot", {});
+  World& w = rig.w;
+  w.width = 0.24;
+  w.gravity = -9.81;
+  const double r = 0.004, rho_s = 2640, rho_f = 1000;
+  for (int c = 0; c < 30; ++c) w.add_grain(GrainKind::Wall, 0.004 + 0.008 * c, 0.0, r, rho_s);
+  for (int row = 0; row < 15; ++row)
+    for (int c = 0; c < 24; ++c) w.add_grain(GrainKind::Free, 0.005 + 0.01 * c, 0.015 + 0.01 * row, r, rho_s);
+  auto perm = make<PermeabilityLaw>("constant-kappa", {{"kappa", "6.1e-11"}});
+  auto fluid = make<FluidModel>("dpp", {{"level", "0.16"}, {"spacing", "0.02"}});
+  fluid->setup(w, perm.get());
+  fluid->update(w, 0, 0);
+  rig.dt = 2.66e-7;
+  rig.setup();
+  const int every = 10;
+  // 0.6 ms: > 4 diffusion times t_d = 1.3e-4 s and > 10 Darcy relaxation times 5.4e-5 s.
+  // Free grains have no restoring force towards the mean speed: a 0.3 % imbalance between the
+  // bottom row (next to the wall, where the source sits) and the middle slowly accelerates the
+  // middle (+5 % per 3 ms) until the lattice compacts, so the speed is read once settled.
+  const long n = std::lround(6e-4 / rig.dt);
+  for (long k = 0; k < n; ++k) {
+    rig.solid->first_half(w, rig.dt);
+    if ((k + 1) % every == 0) fluid->update(w, static_cast<double>(k + 1) * rig.dt, every * rig.dt);
+    rig.solid->compute_forces(w, rig.dt);
+    rig.solid->second_half(w, rig.dt);
+  }
+  double v = 0;
+  int m = 0;
+  for (std::size_t i = 0; i < w.size(); ++i)
+    if (w.kind[i] == GrainKind::Free && w.y[i] > 0.05 && w.y[i] < 0.11) {
+      v += w.vy[i];
+      ++m;
+    }
+  v /= m;
+  // porosity of the middle cells: 4 grains of d = 8 mm per 2 x 2 cm cell, one mean diameter deep
+  const double phi = 1 - 4 * sphere_volume(r) / (0.02 * 0.02 * 2 * r);
+  const double expected = -6.1e-11 / 1e-3 * (1 - phi) * (rho_s - rho_f) * 9.81;
+  std::size_t contacts = 0;
+  for (const auto& b : rig.solid->contacts()) contacts += b.n;
+  INFO("mean settling velocity " << v << " m/s, Darcy " << expected << " m/s, phi " << phi);
+  CHECK(contacts == 0);
+  CHECK(v == Approx(expected).epsilon(0.05));
+}
