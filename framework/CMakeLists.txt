@@ -2,12 +2,12 @@ add_library(liquefy_core SHARED
   src/options.cpp src/scenario.cpp src/registry.cpp src/world.cpp src/output.cpp
   src/simulation.cpp src/measure.cpp)
 
-# Pore-fluid numerics shared by the fluid plugins and the tests (SUNDIALS CVODE + KLU, Eigen).
+# Pore-fluid numerics shared by the fluid plugins and the tests (SUNDIALS CVODE, Eigen).
 add_library(liquefy_fluid SHARED src/fluid_grid.cpp src/pressure.cpp src/grid_fluid.cpp)
 target_link_libraries(liquefy_fluid
   PUBLIC liquefy_core
   PRIVATE liquefy_warnings Eigen3::Eigen SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
-          SUNDIALS::sunmatrixsparse_shared SUNDIALS::sunlinsolklu_shared)
+          SUNDIALS::sunmatrixsparse_shared)
 set_target_properties(liquefy_fluid PROPERTIES OUTPUT_NAME liquefy-fluid)
 install(TARGETS liquefy_fluid LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 target_include_directories(liquefy_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

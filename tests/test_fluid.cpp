@@ -40,7 +40,7 @@ double terzaghi_error(double spacing, double rtol, double t_frac, double* t_used
   Column col(H, spacing);
   PressureDiffusion s(col.grid, kBeta, kEta, rtol, 1e-9 * P0, 100000);
   s.set_coefficients(col.phi, col.kappa);
-  s.pressure().assign(col.grid.size(), P0);
+  s.set_pressure(std::vector<double>(col.grid.size(), P0));
   const double T = t_frac * H * H / c;
   s.advance(0.0, T);
   if (t_used) *t_used = T;
@@ -105,7 +105,7 @@ TEST_CASE("temporal error follows the CVODE tolerance", "[fluid][physics]") {
     Column col(H, 0.02);
     PressureDiffusion s(col.grid, kBeta, kEta, rtol, 1e-12 * P0, 1000000);
     s.set_coefficients(col.phi, col.kappa);
-    s.pressure().assign(col.grid.size(), P0);
+    s.set_pressure(std::vector<double>(col.grid.size(), P0));
     s.advance(0.0, 0.1 * H * H / c);
     return s.pressure();
   };

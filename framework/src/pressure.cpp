@@ -2,7 +2,7 @@
 
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
-#include <sunlinsol/sunlinsol_klu.h>
+#include <sundials/sundials_linearsolver.h>
 #include <sunmatrix/sunmatrix_sparse.h>
 
 #include <Eigen/SparseCholesky>
@@ -64,6 +64,77 @@ static int operator_row(const FluidGrid& g, const FvOperator& op, std::size_t k,
   return m;
 }
 
+// ------------------------------------------------------------------ linear solver
+// CVODE's Newton matrix M = I - gamma J with J = D^-1 L (D = phi beta, L the symmetric FV
+// operator) is, row-scaled by D, the symmetric positive definite K = D - gamma L. This custom
+// SUNLinearSolver factorises K with Eigen's sparse LDL^T, analysing the (fixed) pattern once:
+// SUNDIALS' KLU wrapper redoes its symbolic analysis after every CVodeReInit, i.e. at every
+// coupling step, which cost more than the rest of the fluid step together.
+struct SymmetricLdlt {
+  const std::vector<double>* storage = nullptr;
+  Eigen::SparseMatrix<double> K;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+  bool analysed = false;
+  long factorizations = 0;
+  Eigen::VectorXd rhs;
+
+  static SymmetricLdlt* self(SUNLinearSolver S) { return static_cast<SymmetricLdlt*>(S->content); }
+  static SUNLinearSolver_Type type(SUNLinearSolver) { return SUNLINEARSOLVER_DIRECT; }
+  static SUNLinearSolver_ID id(SUNLinearSolver) { return SUNLINEARSOLVER_CUSTOM; }
+  static int initialize(SUNLinearSolver) { return SUNLS_SUCCESS; }
+  static int setup(SUNLinearSolver S, SUNMatrix A) {
+    auto* me = self(S);
+    const auto n = static_cast<int>(SUNSparseMatrix_Rows(A));
+    const sunindextype* rp = SUNSparseMatrix_IndexPointers(A);
+    const sunindextype* ci = SUNSparseMatrix_IndexValues(A);
+    const sunrealtype* v = SUNSparseMatrix_Data(A);
+    std::vector<Eigen::Triplet<double>> t;
+    t.reserve(static_cast<std::size_t>(rp[n]));
+    for (int r = 0; r < n; ++r)
+      for (sunindextype k = rp[r]; k < rp[r + 1]; ++k)
+        t.emplace_back(r, static_cast<int>(ci[k]), v[k] * (*me->storage)[static_cast<std::size_t>(r)]);
+    me->K.resize(n, n);
+    me->K.setFromTriplets(t.begin(), t.end());
+    if (!me->analysed) {
+      me->ldlt.analyzePattern(me->K);
+      me->analysed = true;
+    }
+    me->ldlt.factorize(me->K);
+    ++me->factorizations;
+    return me->ldlt.info() == Eigen::Success ? SUNLS_SUCCESS : SUNLS_LUFACT_FAIL;
+  }
+  static int solve(SUNLinearSolver S, SUNMatrix, N_Vector x, N_Vector b, sunrealtype) {
+    auto* me = self(S);
+    const auto n = static_cast<Eigen::Index>(me->storage->size());
+    const double* bb = N_VGetArrayPointer(b);
+    me->rhs.resize(n);
+    for (Eigen::Index k = 0; k < n; ++k) me->rhs[k] = bb[k] * (*me->storage)[static_cast<std::size_t>(k)];
+    Eigen::Map<Eigen::VectorXd> xx(N_VGetArrayPointer(x), n);
+    xx = me->ldlt.solve(me->rhs);
+    return SUNLS_SUCCESS;
+  }
+  static int free_solver(SUNLinearSolver S) {
+    delete self(S);
+    S->content = nullptr;
+    SUNLinSolFreeEmpty(S);
+    return SUNLS_SUCCESS;
+  }
+  static SUNLinearSolver create(SUNContext ctx, const std::vector<double>* storage) {
+    SUNLinearSolver S = SUNLinSolNewEmpty(ctx);
+    if (!S) return nullptr;
+    auto* me = new SymmetricLdlt();
+    me->storage = storage;
+    S->content = me;
+    S->ops->gettype = &type;
+    S->ops->getid = &id;
+    S->ops->initialize = &initialize;
+    S->ops->setup = &setup;
+    S->ops->solve = &solve;
+    S->ops->free = &free_solver;
+    return S;
+  }
+};
+
 // ------------------------------------------------------------------ CVODE
 
 struct PressureDiffusion::Cvode {
@@ -74,13 +145,21 @@ struct PressureDiffusion::Cvode {
   SUNLinearSolver LS = nullptr;
   std::string last_error;
 
-  static int rhs(sunrealtype, N_Vector y, N_Vector ydot, void* ud) {
+  static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* ud) {
     auto* self = static_cast<PressureDiffusion*>(ud);
     const double* p = N_VGetArrayPointer(y);
     double* f = N_VGetArrayPointer(ydot);
     self->op_.apply(self->g_, p, f);
     const std::size_t n = self->g_.size();
-    for (std::size_t k = 0; k < n; ++k) f[k] = (f[k] - self->source_[k]) / self->storage_[k];
+    const auto& S = self->source_;
+    if (self->mode_ == SourceMode::Interpolate && self->t_to_ > self->t_from_) {
+      const double a = std::clamp((t - self->t_from_) / (self->t_to_ - self->t_from_), 0.0, 1.0);
+      const auto& S0 = self->source_prev_;
+      for (std::size_t k = 0; k < n; ++k)
+        f[k] = (f[k] - (S0[k] + a * (S[k] - S0[k]))) / self->storage_[k];
+    } else {
+      for (std::size_t k = 0; k < n; ++k) f[k] = (f[k] - S[k]) / self->storage_[k];
+    }
     ++self->stats_.rhs;
     return 0;
   }
@@ -115,11 +194,12 @@ struct PressureDiffusion::Cvode {
 };
 
 PressureDiffusion::PressureDiffusion(const FluidGrid& grid, double beta, double eta, double rtol,
-                                     double atol, long max_steps)
-    : g_(grid), beta_(beta), eta_(eta), cv_(std::make_unique<Cvode>()) {
+                                     double atol, long max_steps, SourceMode mode)
+    : g_(grid), beta_(beta), eta_(eta), mode_(mode), cv_(std::make_unique<Cvode>()) {
   const auto n = static_cast<sunindextype>(g_.size());
   p_.assign(g_.size(), 0.0);
   source_.assign(g_.size(), 0.0);
+  source_prev_.assign(g_.size(), 0.0);
   storage_.assign(g_.size(), beta_);
   op_.assemble(g_, std::vector<double>(g_.size(), 0.0), eta_);
   auto check = [](bool ok, const char* what) {
@@ -137,8 +217,8 @@ PressureDiffusion::PressureDiffusion(const FluidGrid& grid, double beta, double 
   check(CVodeSetMaxNumSteps(cv_->mem, max_steps) == CV_SUCCESS, "max steps");
   cv_->A = SUNSparseMatrix(n, n, 5 * n, CSR_MAT, cv_->ctx);
   check(cv_->A, "SUNSparseMatrix");
-  cv_->LS = SUNLinSol_KLU(cv_->y, cv_->A, cv_->ctx);
-  check(cv_->LS, "SUNLinSol_KLU");
+  cv_->LS = SymmetricLdlt::create(cv_->ctx, &storage_);
+  check(cv_->LS, "linear solver");
   check(CVodeSetLinearSolver(cv_->mem, cv_->LS, cv_->A) == CV_SUCCESS, "linear solver");
   check(CVodeSetJacFn(cv_->mem, &Cvode::jac) == CV_SUCCESS, "Jacobian");
 }
@@ -158,13 +238,38 @@ void PressureDiffusion::set_coefficients(const std::vector<double>& phi,
   jac_stale_ = true;
 }
 
+void PressureDiffusion::set_pressure(const std::vector<double>& p) {
+  p_ = p;
+  started_ = false;  // the next advance restarts from this state
+}
+
+void PressureDiffusion::set_source(const std::vector<double>& s) {
+  source_prev_ = started_ ? source_ : s;
+  source_ = s;
+}
+
 void PressureDiffusion::advance(double t0, double t1) {
   if (!(t1 > t0)) return;
   double* y = N_VGetArrayPointer(cv_->y);
-  std::copy(p_.begin(), p_.end(), y);
-  // The source and the coefficients changed at t0: restart the BDF history there.
-  CVodeReInit(cv_->mem, t0, cv_->y);
+  const bool restart = mode_ == SourceMode::Restart || !started_;
+  t_from_ = t0;
+  t_to_ = t1;
+  if (restart) {
+    // Restart: the source jumped at t0, so the BDF history must not straddle it (and the
+    // pressure may have been set from outside).
+    std::copy(p_.begin(), p_.end(), y);
+    CVodeReInit(cv_->mem, t0, cv_->y);
+    // Start from the last interval's step rather than CVODE's conservative estimate.
+    if (h_last_ > 0) CVodeSetInitStep(cv_->mem, std::min(h_last_, t1 - t0));
+    started_ = true;
+  }
   CVodeSetStopTime(cv_->mem, t1);
+  long nst0 = 0, nls0 = 0, netf0 = 0;
+  if (!restart) {
+    CVodeGetNumSteps(cv_->mem, &nst0);
+    CVodeGetNumLinSolvSetups(cv_->mem, &nls0);
+    CVodeGetNumErrTestFails(cv_->mem, &netf0);
+  }
   sunrealtype t = t0;
   cv_->last_error.clear();
   const int flag = CVode(cv_->mem, t1, cv_->y, &t, CV_NORMAL);
@@ -172,9 +277,9 @@ void PressureDiffusion::advance(double t0, double t1) {
   CVodeGetNumSteps(cv_->mem, &nst);
   CVodeGetNumLinSolvSetups(cv_->mem, &nls);
   CVodeGetNumErrTestFails(cv_->mem, &netf);
-  stats_.steps += nst;
-  stats_.linear_setups += nls;
-  stats_.failures += netf;
+  stats_.steps += nst - nst0;
+  stats_.linear_setups += nls - nls0;
+  stats_.failures += netf - netf0;
   ++stats_.advances;
   if (flag < 0) {
     // Name the cell where CVODE's weighted local error is largest.
@@ -203,6 +308,9 @@ void PressureDiffusion::advance(double t0, double t1) {
     throw Error(m.str());
   }
   std::copy(y, y + g_.size(), p_.begin());
+  sunrealtype hl = 0;
+  CVodeGetLastStep(cv_->mem, &hl);
+  h_last_ = hl;
 }
 
 // ------------------------------------------------------------------ drained (Eigen)

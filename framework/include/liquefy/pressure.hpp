@@ -26,25 +26,35 @@ struct DiffusionStats {
   long steps = 0, rhs = 0, jacobians = 0, linear_setups = 0, failures = 0, advances = 0;
 };
 
-// CVODE (BDF, variable order) with the analytic Jacobian, sparse (CSR) and KLU. The source is
-// piecewise constant in time, discontinuous at coupling steps: every advance starts with a
-// CVodeReInit (the BDF history does not straddle the jump) and stops exactly at its end
-// (CVodeSetStopTime), so no step crosses a source change.
+// CVODE (BDF, variable order) with the analytic sparse (CSR) Jacobian; the Newton systems are
+// solved by a sparse LDL^T of their symmetric form (Eigen, pattern analysed once).
+// The source is known only at coupling times. Two ways to tell the integrator:
+//   SourceMode::Interpolate (default): S(t) is linear between the last two samples, so the
+//     right-hand side is continuous; CVODE keeps its history across coupling steps and stops
+//     exactly at each (CVodeSetStopTime), never integrating past the newest sample.
+//   SourceMode::Restart: S is held constant over the interval (a jump at each coupling time);
+//     every advance starts with CVodeReInit so that no BDF history straddles the jump. Exact for
+//     the piecewise-constant source, but each restart costs a fresh Jacobian factorisation and
+//     a ramp-up from order 1.
+enum class SourceMode { Interpolate, Restart };
 class PressureDiffusion {
  public:
   PressureDiffusion(const FluidGrid& grid, double beta, double eta, double rtol, double atol,
-                    long max_steps);
+                    long max_steps, SourceMode mode = SourceMode::Interpolate);
   ~PressureDiffusion();
   PressureDiffusion(const PressureDiffusion&) = delete;
   PressureDiffusion& operator=(const PressureDiffusion&) = delete;
 
   // Storage phi beta and the operator from porosity and permeability fields.
   void set_coefficients(const std::vector<double>& phi, const std::vector<double>& kappa);
-  void set_source(const std::vector<double>& s) { source_ = s; }
+  // The source sample at the end of the next advance (Interpolate: the previous sample is the
+  // value at its start; Restart: held over the whole advance).
+  void set_source(const std::vector<double>& s);
   // Integrates from t0 to t1. Throws liquefy::Error naming the time and the cell with the
   // largest local error when CVODE fails.
   void advance(double t0, double t1);
-  std::vector<double>& pressure() { return p_; }
+  // Sets the state (the next advance restarts CVODE from it).
+  void set_pressure(const std::vector<double>& p);
   const std::vector<double>& pressure() const { return p_; }
   const DiffusionStats& stats() const { return stats_; }
   const FvOperator& op() const { return op_; }
@@ -55,9 +65,13 @@ class PressureDiffusion {
   friend struct Cvode;
   const FluidGrid& g_;
   double beta_, eta_;
-  std::vector<double> p_, source_, storage_;
+  std::vector<double> p_, source_, source_prev_, storage_;
+  SourceMode mode_;
+  bool started_ = false;
+  double t_from_ = 0, t_to_ = 0;  // the interval of the current source ramp
   FvOperator op_;
   bool jac_stale_ = true;
+  double h_last_ = 0;
   DiffusionStats stats_;
   std::unique_ptr<Cvode> cv_;
 };

@@ -4,10 +4,12 @@
 //   the wall, periodic in x; force on grain i: -grad P' V_i / (1 - phi), plus buoyancy.
 //
 // Conservative finite volumes on the grid (liquefy/fluid_grid.hpp), integrated with CVODE (BDF,
-// analytic sparse Jacobian, KLU). The source div u_s is computed from the grains at each
-// coupling step and held over the next `every` solid steps; the jump is handled by a
-// CVodeReInit at each coupling time and CVodeSetStopTime at the next (docs/user-guide.md).
-// Parameters: the common fluid keys, rtol [1], atol [Pa], max_steps, initial_pressure [Pa].
+// analytic sparse Jacobian, sparse LDL^T Newton solves). The source div u_s is computed from the grains at each
+// coupling step; between samples it is linear in time (continuous right-hand side), and CVODE
+// stops exactly at each coupling time (CVodeSetStopTime). `restart = true` holds it constant
+// instead and re-initialises CVODE at each coupling step (docs/user-guide.md).
+// Parameters: the common fluid keys, rtol [1], atol [Pa], max_steps, initial_pressure [Pa],
+// restart.
 #include <spdlog/spdlog.h>
 
 #include "liquefy/grid_fluid.hpp"
@@ -22,12 +24,15 @@ class Dpp final : public GridFluid {
  public:
   Dpp(const Params& p, const PluginContext& ctx)
       : GridFluid(p, ctx.log, "dpp"), rtol_(p.real("rtol")), atol_(p.real("atol")),
-        max_steps_(p.integer("max_steps")), p_init_(p.real("initial_pressure")) {}
+        max_steps_(p.integer("max_steps")), p_init_(p.real("initial_pressure")),
+        restart_(p.boolean("restart")) {}
 
   void setup(World& w, const PermeabilityLaw* perm) override {
     GridFluid::setup(w, perm);
-    solver_ = std::make_unique<PressureDiffusion>(grid_, beta_, eta_, rtol_, atol_, max_steps_);
-    solver_->pressure().assign(grid_.size(), p_init_);
+    solver_ = std::make_unique<PressureDiffusion>(
+        grid_, beta_, eta_, rtol_, atol_, max_steps_,
+        restart_ ? SourceMode::Restart : SourceMode::Interpolate);
+    solver_->set_pressure(std::vector<double>(grid_.size(), p_init_));
     p_ = solver_->pressure();
   }
 
@@ -54,17 +59,22 @@ class Dpp final : public GridFluid {
   double rtol_, atol_;
   long max_steps_;
   double p_init_;
+  bool restart_;
   std::unique_ptr<PressureDiffusion> solver_;
 };
 
 void declare(OptionSet& o) {
   GridFluid::declare_common(o);
-  o.integer("every", 10, "Advance the fluid every n solid steps (coupling interval)",
+  o.integer("every", 20, "Advance the fluid every n solid steps (coupling interval)",
             Range::at_least(1))
-      .real("rtol", 1e-6, "1", "CVODE relative tolerance", Range::positive())
-      .real("atol", 1e-3, "Pa", "CVODE absolute tolerance", Range::positive())
+      .real("rtol", 1e-4, "1", "CVODE relative tolerance", Range::positive())
+      .real("atol", 0.1, "Pa", "CVODE absolute tolerance (P' reaches ~ 3e3 Pa)", Range::positive())
       .integer("max_steps", 5000, "CVODE steps allowed per coupling interval", Range::at_least(1))
-      .real("initial_pressure", 0.0, "Pa", "Uniform P' at t = 0 (verification runs)");
+      .real("initial_pressure", 0.0, "Pa", "Uniform P' at t = 0 (verification runs)")
+      .boolean("restart", false,
+               "Hold the source constant over each coupling interval and restart CVODE at every "
+               "coupling step (exact for that source, slower); default: the source is linear "
+               "between coupling samples and CVODE runs on");
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext& ctx) {
@@ -76,5 +86,5 @@ std::unique_ptr<Plugin> create(const Params& p, const PluginContext& ctx) {
 
 LIQUEFY_PLUGIN("dpp", ::liquefy::Role::Fluid,
                "Dynamic pore pressure: transient diffusion with the compaction source, CVODE "
-               "(BDF, KLU), drag on the grains",
+               "(BDF, sparse LDL^T), drag on the grains",
                ::liquefy::declare, ::liquefy::create)

@@ -47,7 +47,7 @@ class Drained final : public GridFluid {
 
 void declare(OptionSet& o) {
   GridFluid::declare_common(o);
-  o.integer("every", 10, "Solve for the pressure every n solid steps (coupling interval)",
+  o.integer("every", 20, "Solve for the pressure every n solid steps (coupling interval)",
             Range::at_least(1))
       .real("refactor_tol", 0.01, "1",
             "Refactorise once kappa has changed by more than this fraction in some cell",

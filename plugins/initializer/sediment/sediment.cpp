@@ -150,8 +150,8 @@ void declare(OptionSet& o) {
       .real("fluid_density", 1000.0, "kg/m^3",
             "Buoyancy during preparation as reduced gravity g (1 - rho_f / rho_s)",
             Range::non_negative())
-      .real("deposit_friction", 0.0, "1",
-            "Friction scale while depositing (0: frictionless deposit, the dense packing)",
+      .real("deposit_friction", 0.12, "1",
+            "Friction scale while depositing (0: frictionless, densest; 0.12 gives the paper's phi0)",
             Range::between(0, 1))
       .real("damping", 5.0, "1/s", "Global viscous damping while depositing and settling",
             Range::non_negative())
