@@ -8,6 +8,9 @@
 
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/pressure.hpp"
+#include "liquefy/simulation.hpp"
+#include <filesystem>
+#include <spdlog/spdlog.h>
 #include "support.hpp"
 
 using namespace liquefy;
@@ -272,4 +275,93 @@ TEST_CASE("Darcy settling: a contact-free suspension settles at (kappa/eta)(1 - 
   INFO("mean settling velocity " << v << " m/s, Darcy " << expected << " m/s, phi " << phi);
   CHECK(contacts == 0);
   CHECK(v == Approx(expected).epsilon(0.05));
+}
+
+namespace {
+
+// A small DPP scene from the committed test packing, built through the scenario machinery.
+std::string fluid_scenario(const std::string& extra) {
+  std::string dir = temp_dir("fluidsc");
+  std::string f = dir + "/s.ini";
+  write_file(f, "extends = " + std::string(LIQUEFY_SOURCE_DIR) + "/tests/data/small-layer.ini\n" +
+                    "[fluid]\nplugin = dpp\n[permeability]\nplugin = kozeny-carman\n" + extra);
+  return f;
+}
+
+std::string check_output(const std::string& scenario, const std::vector<std::string>& sets = {}) {
+  RawScenario raw = load_scenario(scenario);
+  apply_overrides(raw, sets);
+  ResolvedScenario r = resolve_scenario(raw, registry());
+  Simulation sim(r, registry(), std::make_shared<spdlog::logger>("t"));
+  return sim.check_report();
+}
+
+}  // namespace
+
+TEST_CASE("check prints the fluid's derived figures and warns where models break down",
+          "[fluid][cli]") {
+  using Catch::Matchers::Contains;
+  auto f = fluid_scenario("");
+  auto out = check_output(f);
+  for (const char* s : {"D ", "t_d", "De", "stability", "u_sy", "u_front", "front crosses"})
+    CHECK_THAT(out, Contains(s));
+  // drained where De is not << 1: permeability 1000 x lower (De ~ 0.05 x 1000)
+  auto warn = check_output(f, {"fluid.plugin=drained", "permeability.kappa0=6.1e-14"});
+  CHECK_THAT(warn, Contains("is not << 1"));
+  // a coupling interval beyond the grains' Darcy relaxation time
+  auto unstable = check_output(f, {"fluid.every=2000"});
+  CHECK_THAT(unstable, Contains("explicit coupling is unstable"));
+}
+
+TEST_CASE("fluid bad input: clear errors naming the cause", "[fluid][errors]") {
+  using Catch::Matchers::Contains;
+  auto run = [](const std::string& scenario, const std::vector<std::string>& sets) {
+    RunRequest req;
+    req.scenario = scenario;
+    req.sets = sets;
+    req.out = temp_dir("fluidbad") + "/out";
+    req.quiet = true;
+    req.force = true;
+    return run_scenario(req, registry());
+  };
+  auto f = fluid_scenario("");
+  CHECK_THROWS_WITH(run(f, {"fluid.level=0.003", "run.duration=1e-5"}),
+                    Contains("[fluid] level = 0.003") && Contains("below the grains' base"));
+  CHECK_THROWS_WITH(run(f, {"fluid.spacing=0.005", "run.duration=1e-5"}),
+                    Contains("[fluid] spacing = 0.005") && Contains("smaller than a grain"));
+  CHECK_THROWS_WITH(check_output(f, {"permeability.alpha=-1"}),
+                    Contains("[permeability] alpha = -1") && Contains("must be > 0"));
+  CHECK_THROWS_WITH(check_output(f, {"permeability.alpha=1e-5", "permeability.kappa0=1e-11"}),
+                    Contains("give alpha or kappa0, not both"));
+  // a solver failure names the time and the cell; the outputs up to then are kept
+  auto dir = temp_dir("cvfail");
+  RunRequest req;
+  req.scenario = f;
+  req.sets = {"fluid.max_steps=1", "fluid.rtol=1e-12", "fluid.atol=1e-12", "run.duration=1e-4"};
+  req.out = dir + "/out";
+  req.quiet = true;
+  CHECK_THROWS_WITH(run_scenario(req, registry()),
+                    Contains("CVODE") && Contains("at t = ") && Contains("cell (") &&
+                        Contains("outputs up to then kept"));
+  CHECK(std::filesystem::exists(dir + "/out/summary.json"));
+  CHECK(std::filesystem::exists(dir + "/out/compaction.csv"));
+}
+
+TEST_CASE("hpp, dpp and drained swap by one key; at De << 1 dpp and drained agree",
+          "[fluid][swap]") {
+  // The small layer shaken for 2 ms under each fluid model: all run, and the two pressure
+  // models give the same layer (porosity within 1e-4 after 2 ms: De ~ 1e-3 here).
+  std::map<std::string, double> phi;
+  for (const char* model : {"hpp", "dpp", "drained"}) {
+    RunRequest req;
+    req.scenario = fluid_scenario("");
+    req.sets = {std::string("fluid.plugin=") + model, "run.duration=0.002"};
+    req.out = temp_dir(std::string("swapf-") + model) + "/out";
+    req.quiet = true;
+    Summary s = run_scenario(req, registry());
+    REQUIRE(s.get("compaction.phi_final"));
+    phi[model] = std::get<double>(*s.get("compaction.phi_final"));
+    CHECK(std::get<std::string>(*s.get("plugins.fluid")) == model);
+  }
+  CHECK(phi["dpp"] == Approx(phi["drained"]).margin(1e-4));
 }

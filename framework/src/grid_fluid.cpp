@@ -33,10 +33,10 @@ GridFluid::~GridFluid() = default;
 void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
   perm_ = permeability;
   if (!perm_) throw Error("[fluid] " + name_ + ": needs a [permeability] section");
-  double top = -1e300, base = 1e300, dsum = 0, dmax = 0;
+  double top = -1e300, base = 0, dsum = 0, dmax = 0;  // base: top of the glued wall grains
   std::size_t n = 0;
   for (std::size_t i = 0; i < w.size(); ++i) {
-    base = std::min(base, w.y[i] - w.r[i]);
+    if (w.kind[i] == GrainKind::Wall) base = std::max(base, w.y[i] + w.r[i]);
     if (w.kind[i] != GrainKind::Free) continue;
     top = std::max(top, w.y[i] + w.r[i]);
     dsum += 2 * w.r[i];
@@ -49,8 +49,9 @@ void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
     level_ = top;
     log_->info("fluid level set to the top of the highest grain: {:.4f} m", level_);
   }
-  if (level_ <= std::max(base, 0.0))
-    params_.fail("level", "the fluid level lies below the grains' base (" + std::to_string(std::max(base, 0.0)) + " m)");
+  if (level_ <= base)
+    params_.fail("level", "the fluid level lies below the grains' base (the top of the wall "
+                          "grains, " + std::to_string(base) + " m)");
   const double h = spacing_ > 0 ? spacing_ : 2 * dmean;
   if (h < dmax)
     params_.fail("spacing", "grid spacing " + std::to_string(h) + " m is smaller than a grain (" +
