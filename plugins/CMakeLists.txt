@@ -11,3 +11,5 @@ liquefy_add_plugin(NAME kozeny-carman SOURCES permeability/kozeny-carman/kozeny_
 liquefy_add_plugin(NAME constant-kappa SOURCES permeability/constant-kappa/constant_kappa.cpp)
 liquefy_add_plugin(NAME dpp SOURCES fluid/dpp/dpp.cpp LIBS liquefy_fluid)
 liquefy_add_plugin(NAME drained SOURCES fluid/drained/drained.cpp LIBS liquefy_fluid)
+liquefy_add_plugin(NAME probes SOURCES diagnostic/probes/probes.cpp LIBS liquefy_fluid)
+liquefy_add_plugin(NAME front SOURCES diagnostic/front/front.cpp LIBS liquefy_fluid)

@@ -53,6 +53,28 @@ FluidGrid::Stencil FluidGrid::stencil(double x, double y) const {
   return s;
 }
 
+std::vector<double> FluidGrid::row_average(const std::vector<double>& field) const {
+  std::vector<double> rows(ny_, 0.0);
+  for (std::size_t iy = 0; iy < ny_; ++iy) {
+    double sum = 0;
+    for (std::size_t ix = 0; ix < nx_; ++ix) sum += field[index(ix, iy)];
+    rows[iy] = sum / static_cast<double>(nx_);
+  }
+  return rows;
+}
+
+double FluidGrid::at_height(const std::vector<double>& rows, double y, double top_value) const {
+  if (y <= yc(0)) return rows[0];
+  if (y >= yc(ny_ - 1)) {
+    const double f = std::min(1.0, (y - yc(ny_ - 1)) / (level_ - yc(ny_ - 1)));
+    return rows[ny_ - 1] + f * (top_value - rows[ny_ - 1]);
+  }
+  const double g = y / dy_ - 0.5;
+  const auto j = static_cast<std::size_t>(g);
+  const double f = g - static_cast<double>(j);
+  return rows[j] + f * (rows[j + 1] - rows[j]);
+}
+
 double FluidGrid::interpolate(const std::vector<double>& field, double x, double y) const {
   const Stencil s = stencil(x, y);
   double v = 0;

@@ -89,7 +89,8 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   const double dtc = in.dt * static_cast<double>(in.every);
   const double grad_sigma0 = (1 - phi0) * (in.rho_s - rho_f_) * in.gravity;  // Eq. 6
   const double usy = k0 / eta_ * grad_sigma0;                               // Eq. 22
-  const double ufront = (phi0 - 1) / (phi0 - phi_c_) * usy;                  // Eq. 25
+  // Eq. 25, u_front = (phi0 - 1)/(phi0 - phi_c) u_sy with u_sy < 0 (down): upward, > 0
+  const double ufront = (1 - phi0) / (phi0 - phi_c_) * usy;
   const double tau = in.rho_s * (1 - phi0) * k0 / eta_;  // grain relaxation under Darcy drag
   o << "fluid           " << name_ << ", " << in.permeability->describe() << "\n";
   o << "  D             " << D << " m^2/s (kappa0 / (beta eta phi0), phi0 = " << phi0
@@ -115,8 +116,12 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   if (dtc > tau)
     o << "  WARNING       the coupling interval exceeds the grains' Darcy relaxation time: the "
       << "explicit coupling is unstable; lower [fluid] every\n";
-  o << "  u_sy          " << usy << " m/s (Eq. 22, grad sigma0 = " << grad_sigma0 << " Pa/m)\n";
-  o << "  u_front       " << ufront << " m/s (Eq. 25, phi_c = " << phi_c_ << ")\n";
+  o << "  u_sy          " << usy << " m/s downward (Eq. 22, grad sigma0 = " << grad_sigma0
+    << " Pa/m)\n";
+  o << "  d<phi>/dt     " << -usy * (1 - phi0) / (h > 0 ? h : 1.0) << " 1/s (Eq. 21)\n";
+  o << "  u_front       " << ufront << " m/s upward (Eq. 25, phi0 = " << phi0 << ", phi_c = "
+    << phi_c_ << "; the paper's 0.434 / 0.429 give " << (1 - 0.434) / (0.434 - 0.429) * usy
+    << ")\n";
   if (h > 0) o << "  front crosses " << h / std::abs(ufront) << " s after compaction starts\n";
   return o.str();
 }

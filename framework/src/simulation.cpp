@@ -182,6 +182,7 @@ void Simulation::log_to(const fs::path& file) {
   auto sink = std::make_shared<spdlog::sinks::basic_file_sink_mt>(file.string());
   impl_->log->sinks().push_back(sink);
   impl_->sinks->add_sink(sink);
+  impl_->log->flush_on(spdlog::level::info);  // a run stopped part way keeps its log
 }
 
 std::string Simulation::check_report() const {
@@ -296,7 +297,7 @@ Summary Simulation::run(const fs::path& run_dir) {
   for (auto& d : I.diags) {
     d.series = TimeSeries(run_dir / (d.name + ".csv"));
     d.obj->start(w, d.series);
-    d.obj->execute(w, *I.solid, d.series);
+    d.obj->execute(w, *I.solid, I.fluid.get(), d.series);
     d.next = d.interval;
   }
 
@@ -313,7 +314,7 @@ Summary Simulation::run(const fs::path& run_dir) {
       for (auto& d : I.diags) {
         bool due = d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * I.dt;
         if (due) {
-          d.obj->execute(w, *I.solid, d.series);
+          d.obj->execute(w, *I.solid, I.fluid.get(), d.series);
           if (d.every == 0)
             while (d.next <= w.time + 0.5 * I.dt) d.next += d.interval;
         }

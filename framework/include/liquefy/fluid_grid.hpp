@@ -60,6 +60,11 @@ class FluidGrid {
   void apply_forces(World& w, const std::vector<double>& gx, const std::vector<double>& gy,
                     const std::vector<double>* base_fy = nullptr) const;
 
+  // Mean of a cell-centre field over each row (ny values, bottom row first).
+  std::vector<double> row_average(const std::vector<double>& field) const;
+  // A row-averaged field at height y: linear between row centres, the first row's value below
+  // the first centre, and linear to `top_value` at the level.
+  double at_height(const std::vector<double>& rows, double y, double top_value) const;
   // A cell-centre field at a point, with the grains' bilinear weights.
   double interpolate(const std::vector<double>& field, double x, double y) const;
   // The solid volume a cell holds after deposit() [m^3].

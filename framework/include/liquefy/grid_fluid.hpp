@@ -31,7 +31,11 @@ class GridFluid : public FluidModel {
   const std::vector<double>& pressure() const override { return p_; }
   void summarize(Summary& s) const override;
 
-  const FluidGrid& grid() const { return grid_; }
+  const FluidGrid* grid() const override { return &grid_; }
+  double level() const override { return level_; }
+  double fluid_density() const override { return rho_f_; }
+  double viscosity() const override { return eta_; }
+  double kappa0() const override { return perm_ ? perm_->kappa0() : 0.0; }
   const std::vector<double>& kappa() const { return kappa_; }
   const std::vector<double>& source() const { return div_; }
 

@@ -15,6 +15,7 @@ namespace liquefy {
 
 class TimeSeries;
 class Summary;
+class FluidGrid;
 
 // Base of every plugin object. Its virtual destructor lives in liquefy_core so that type
 // information is shared between the host and every plugin library (dynamic_cast across them).
@@ -100,11 +101,17 @@ class FluidModel : public Plugin {
   virtual bool needs_permeability() const { return false; }
   // Derived figures and warnings for `liquefy check` (lines of text; empty: none).
   virtual std::string check_report(const FluidCheckInput&) const { return {}; }
-  // Pressure field access for diagnostics: P' at cell centres (empty for hpp).
+  // For diagnostics: P' at cell centres on grid() (empty / null for hpp), and the parameters
+  // the theory's predictions need.
   virtual const std::vector<double>& pressure() const {
     static const std::vector<double> none;
     return none;
   }
+  virtual const FluidGrid* grid() const { return nullptr; }
+  virtual double level() const = 0;         // fluid level [m]
+  virtual double fluid_density() const = 0;  // [kg/m^3]
+  virtual double viscosity() const { return 0; }  // [Pa s] (0: no Darcy flow modelled)
+  virtual double kappa0() const { return 0; }     // reference permeability [m^2]
 };
 
 // ---------------------------------------------------------------- driver
@@ -155,7 +162,9 @@ class Initializer : public Plugin {
 class Diagnostic : public Plugin {
  public:
   virtual void start(const World& w, TimeSeries& out) = 0;
-  virtual void execute(const World& w, const SolidModel& solid, TimeSeries& out) = 0;
+  // fluid: the scenario's fluid model, or null when it has none.
+  virtual void execute(const World& w, const SolidModel& solid, const FluidModel* fluid,
+                       TimeSeries& out) = 0;
   virtual void end(const World& w, Summary& summary) = 0;
 };
 

@@ -22,7 +22,7 @@ class Compaction final : public Diagnostic {
     out.columns({"phi", "dphi_rel", "phi_bulk", "dphi_bulk_rel", "height", "ke_translation", "ke_rotation", "coordination"});
   }
 
-  void execute(const World& w, const SolidModel& solid, TimeSeries& out) override {
+  void execute(const World& w, const SolidModel& solid, const FluidModel*, TimeSeries& out) override {
     const LayerMeasure m = measure_layer(w, column_);
     if (!have0_) {
       phi0_ = m.porosity;

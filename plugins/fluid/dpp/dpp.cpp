@@ -67,8 +67,8 @@ void declare(OptionSet& o) {
   GridFluid::declare_common(o);
   o.integer("every", 20, "Advance the fluid every n solid steps (coupling interval)",
             Range::at_least(1))
-      .real("rtol", 1e-4, "1", "CVODE relative tolerance", Range::positive())
-      .real("atol", 0.1, "Pa", "CVODE absolute tolerance (P' reaches ~ 3e3 Pa)", Range::positive())
+      .real("rtol", 1e-3, "1", "CVODE relative tolerance", Range::positive())
+      .real("atol", 1.0, "Pa", "CVODE absolute tolerance (P' reaches ~ 3e3 Pa)", Range::positive())
       .integer("max_steps", 5000, "CVODE steps allowed per coupling interval", Range::at_least(1))
       .real("initial_pressure", 0.0, "Pa", "Uniform P' at t = 0 (verification runs)")
       .boolean("restart", false,

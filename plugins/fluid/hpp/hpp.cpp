@@ -49,6 +49,9 @@ class Hpp final : public FluidModel {
     }
   }
 
+  double level() const override { return level_; }
+  double fluid_density() const override { return rho_f_; }
+
   void summarize(Summary& s) const override {
     s.set("fluid.model", std::string("hpp"));
     s.set("fluid.level_m", level_);
