@@ -4,7 +4,8 @@
 //
 // Stages, each run with the scenario's own solid and contact law:
 //   1. deposit   gravity reduced for buoyancy (g (1 - rho_f/rho_s)), friction scaled by
-//                deposit_friction (a denser deposit), global viscous damping `damping`
+//                deposit_friction (1 = a plain deposit; lower gives denser beds, see
+//                docs/validation.md for why the paper packing keeps 1), global viscous damping
 //   2. settle    full friction, same damping, until the kinetic energy is small
 //   3. shake     X = A sin(omega t) at shake_gamma for shake_time, no global damping
 //   4. relax     wall at rest for relax_time, no global damping
@@ -150,8 +151,8 @@ void declare(OptionSet& o) {
       .real("fluid_density", 1000.0, "kg/m^3",
             "Buoyancy during preparation as reduced gravity g (1 - rho_f / rho_s)",
             Range::non_negative())
-      .real("deposit_friction", 0.12, "1",
-            "Friction scale while depositing (0: frictionless, densest; 0.12 gives the paper's phi0)",
+      .real("deposit_friction", 1.0, "1",
+            "Friction scale while depositing (1: a plain deposit, the default; 0: frictionless, densest)",
             Range::between(0, 1))
       .real("damping", 5.0, "1/s", "Global viscous damping while depositing and settling",
             Range::non_negative())
