@@ -92,8 +92,8 @@ TEST_CASE("sediment: a small bed is deposited, settles and is saved", "[initiali
   std::string dir = temp_dir("sed");
   auto r = cli("run " + std::string(LIQUEFY_SOURCE_DIR) + "/scenarios/prepare-paper-packing.ini --quiet --out " +
                dir + "/prep --set initializer.count=60 --set initializer.width=0.12" +
-               " --set initializer.deposit_time=0.15 --set initializer.settle_time=0.03" +
-               " --set initializer.shake_time=0.03 --set initializer.relax_time=0.05");
+               " --set initializer.deposit_time=0.4 --set initializer.settle_time=0.03" +
+               " --set initializer.shake_time=0.03 --set initializer.relax_time=0.1");
   INFO(r.out);
   REQUIRE(r.status == 0);
   Packing p = read_packing(dir + "/prep/packing.txt");
