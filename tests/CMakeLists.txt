@@ -23,3 +23,8 @@ target_compile_definitions(liquefy_tests PRIVATE
 add_dependencies(liquefy_tests liquefy test_plugin_bad_abi test_plugin_no_manifest test_plugin_throwing)
 set_target_properties(liquefy_tests PROPERTIES BUILD_RPATH "$ORIGIN/../lib")
 catch_discover_tests(liquefy_tests WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+
+# The reference page is generated from the plugins' declarations: it must not drift.
+add_test(NAME docs_reference_is_current
+  COMMAND sh -c "LIQUEFY_CLI=$<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}/tools/gen-reference ${PROJECT_BINARY_DIR}/reference.md >/dev/null && diff -u ${PROJECT_SOURCE_DIR}/docs/reference.md ${PROJECT_BINARY_DIR}/reference.md"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

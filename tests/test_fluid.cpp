@@ -196,10 +196,10 @@ TEST_CASE("grain <-> grid interpolation conserves solid volume and momentum", "[
 TEST_CASE("drained vs transient: agree at De << 1, diverge as De -> 1", "[fluid][physics]") {
   // A source oscillating with period T in the lower half of the column; De = t_d / T.
   const double H = 0.28, c = kKappa / (kEta * kBeta), td = H * H / c;
-  auto gap = [&](double De) {
+  auto gap = [&](double De, SourceMode mode = SourceMode::Interpolate) {
     Column col(H, 0.02);
     std::vector<double> S(col.grid.size(), 0.0);
-    PressureDiffusion s(col.grid, kBeta, kEta, 1e-8, 1e-9, 100000);
+    PressureDiffusion s(col.grid, kBeta, kEta, 1e-8, 1e-9, 100000, mode);
     s.set_coefficients(col.phi, col.kappa);
     DrainedPressure d(col.grid, kEta, 0.0);
     d.set_permeability(col.kappa);
@@ -223,8 +223,11 @@ TEST_CASE("drained vs transient: agree at De << 1, diverge as De -> 1", "[fluid]
     return worst / scale;
   };
   const double small = gap(1e-3), large = gap(0.5);
-  INFO("relative difference at De = 1e-3: " << small << ", at De = 0.5: " << large);
+  const double small_restart = gap(1e-3, SourceMode::Restart);
+  INFO("relative difference at De = 1e-3: " << small << " (restart mode " << small_restart
+                                             << "), at De = 0.5: " << large);
   CHECK(small < 0.02);
+  CHECK(small_restart < 0.02);  // both ways of handling the coupling-step source agree
   CHECK(large > 0.2);
 }
 

@@ -17,8 +17,9 @@ namespace fs = std::filesystem;
 namespace liquefy {
 
 // Throughput assumed by `liquefy check` for its wall-time estimate: the single-thread figure
-// measured by bench/dem-throughput on the paper layer (docs/performance.md).
-static constexpr double kAssumedParticleStepsPerSecond = 3.0e7;
+// measured by bench/dem-throughput on the paper layer (4.27e7, docs/performance.md), rounded
+// down; fluid coupling adds ~20-30 % (docs/validation.md).
+static constexpr double kAssumedParticleStepsPerSecond = 4.0e7;
 
 namespace {
 
