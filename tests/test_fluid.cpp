@@ -308,12 +308,13 @@ TEST_CASE("check prints the fluid's derived figures and warns where models break
   auto out = check_output(f);
   for (const char* s : {"D ", "t_d", "De", "stability", "u_sy", "u_front", "front crosses"})
     CHECK_THAT(out, Contains(s));
-  // drained where De is not << 1: permeability 1000 x lower (De ~ 0.05 x 1000)
-  auto warn = check_output(f, {"fluid.plugin=drained", "permeability.kappa0=6.1e-14"});
+  // drained where De is not << 1: a fluid 1000 x more compressible (t_d, De x 1000)
+  auto warn = check_output(f, {"fluid.plugin=drained", "fluid.beta=4.5e-7"});
   CHECK_THAT(warn, Contains("is not << 1"));
-  // a coupling interval beyond the grains' Darcy relaxation time
-  auto unstable = check_output(f, {"fluid.every=2000"});
-  CHECK_THAT(unstable, Contains("explicit coupling is unstable"));
+  // a coupling interval beyond the grains' Darcy relaxation time is refused
+  CHECK_THROWS_WITH(check_output(f, {"fluid.every=2000"}),
+                    Contains("exceeds the grains' Darcy relaxation time") &&
+                        Contains("lower [fluid] every"));
 }
 
 TEST_CASE("fluid bad input: clear errors naming the cause", "[fluid][errors]") {

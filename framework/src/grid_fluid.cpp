@@ -81,7 +81,13 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   std::ostringstream o;
   o.precision(4);
   const double phi0 = in.porosity > 0 ? in.porosity : 0.434;
-  const double k0 = in.permeability ? in.permeability->kappa0() : 0.0;
+  // kappa0 of the theory: the law at the initial porosity and the mean radius squared (the
+  // law's own reference point, e.g. Kozeny-Carman's phi0 option, may differ from the packing).
+  const double k0 = in.permeability
+                        ? (in.porosity > 0 && in.r_mean > 0
+                               ? in.permeability->at(in.porosity, in.r_mean * in.r_mean)
+                               : in.permeability->kappa0())
+                        : 0.0;
   if (k0 <= 0) return "fluid           (no permeability law)\n";
   const double D = k0 / (beta_ * eta_ * phi0);
   const double h = in.height;
@@ -93,6 +99,7 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   const double ufront = (1 - phi0) / (phi0 - phi_c_) * usy;
   const double tau = in.rho_s * (1 - phi0) * k0 / eta_;  // grain relaxation under Darcy drag
   o << "fluid           " << name_ << ", " << in.permeability->describe() << "\n";
+  o << "  kappa0        " << k0 << " m^2 (the law at the layer's phi0)\n";
   o << "  D             " << D << " m^2/s (kappa0 / (beta eta phi0), phi0 = " << phi0
     << (in.porosity > 0 ? "" : " assumed") << ")\n";
   if (h > 0) {
@@ -113,9 +120,19 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
     << "would need <= 0.25; CVODE's BDF is implicit)\n";
   o << "  coupling      every " << in.every << " steps = " << dtc << " s; Darcy relaxation "
     << "time of a grain " << tau << " s\n";
-  if (dtc > tau)
-    o << "  WARNING       the coupling interval exceeds the grains' Darcy relaxation time: the "
-      << "explicit coupling is unstable; lower [fluid] every\n";
+  if (dtc > tau) {
+    // The drag relaxes a grain's velocity on tau; an explicit (lagged) coupling over a longer
+    // interval overshoots and grows (forward Euler on the relaxation is unstable above 2 tau).
+    std::ostringstream m;
+    m << "coupling interval every x dt = " << dtc << " s exceeds the grains' Darcy relaxation "
+      << "time rho_s (1 - phi0) kappa0 / eta = " << tau << " s: the explicit coupling would be "
+      << "unstable; ";
+    if (tau >= in.dt)
+      m << "lower [fluid] every to at most " << static_cast<long long>(tau / in.dt);
+    else
+      m << "even one solid step is longer (lower [run] dt, or raise the permeability)";
+    params_.fail("every", m.str());
+  }
   o << "  u_sy          " << usy << " m/s downward (Eq. 22, grad sigma0 = " << grad_sigma0
     << " Pa/m)\n";
   o << "  d<phi>/dt     " << -usy * (1 - phi0) / (h > 0 ? h : 1.0) << " 1/s (Eq. 21)\n";

@@ -36,6 +36,9 @@ class GridFluid : public FluidModel {
   double fluid_density() const override { return rho_f_; }
   double viscosity() const override { return eta_; }
   double kappa0() const override { return perm_ ? perm_->kappa0() : 0.0; }
+  double permeability_at(double phi, double r2) const override {
+    return perm_ ? perm_->at(phi, r2) : 0.0;
+  }
   const std::vector<double>& kappa() const { return kappa_; }
   const std::vector<double>& source() const { return div_; }
 

@@ -66,7 +66,16 @@ class Front final : public Diagnostic {
           break;
         }
       grad_sigma0_ = (1 - phi0_) * (rho_s - fluid->fluid_density()) * std::abs(w.gravity);
-      kappa0_ = fluid->kappa0();
+      // kappa0 in Eqs. 21-25 is the permeability of the initial layer: the law at phi0 and the
+      // grains' mean squared radius (not the law's reference point, which may differ).
+      double r2 = 0;
+      std::size_t nf = 0;
+      for (std::size_t i = 0; i < w.size(); ++i)
+        if (w.kind[i] == GrainKind::Free) {
+          r2 += w.r[i] * w.r[i];
+          ++nf;
+        }
+      kappa0_ = fluid->permeability_at(phi0_, r2 / static_cast<double>(nf));
       eta_ = fluid->viscosity();
       level_ = g->level();
       sum_.assign(g->ny(), 0.0);
@@ -121,6 +130,7 @@ class Front final : public Diagnostic {
     s.set("front.phi0", phi0_);
     s.set("front.height0_m", h0_);
     s.set("front.grad_sigma0_pa_per_m", grad_sigma0_);
+    s.set("front.kappa0_m2", kappa0_);
     s.set("front.predicted.u_sy_m_per_s", usy);
     s.set("front.predicted.compaction_rate_per_s", -usy * (1 - phi0_) / h0_);  // Eq. 21
     s.set("front.predicted.u_front_paper_phi_m_per_s", (1 - 0.434) / (0.434 - 0.429) * usy);
