@@ -235,7 +235,6 @@ void PressureDiffusion::set_coefficients(const std::vector<double>& phi,
                                          const std::vector<double>& kappa) {
   for (std::size_t k = 0; k < g_.size(); ++k) storage_[k] = std::max(phi[k], 0.05) * beta_;
   op_.assemble(g_, kappa, eta_);
-  jac_stale_ = true;
 }
 
 void PressureDiffusion::set_pressure(const std::vector<double>& p) {

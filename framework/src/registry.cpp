@@ -62,8 +62,6 @@ static std::vector<boost::dll::shared_library>& kept_libraries() {
   return *libs;
 }
 
-struct PluginRegistry::Impl {};
-
 std::vector<fs::path> PluginRegistry::default_search_path() {
   std::vector<fs::path> out;
   if (const char* env = std::getenv("LIQUEFY_PLUGIN_PATH")) {
@@ -79,7 +77,7 @@ std::vector<fs::path> PluginRegistry::default_search_path() {
 }
 
 PluginRegistry::PluginRegistry(std::vector<fs::path> search_path)
-    : impl_(std::make_unique<Impl>()), search_path_(std::move(search_path)) {
+    : search_path_(std::move(search_path)) {
   std::vector<fs::path> seen_dirs;
   for (const auto& dir : search_path_) {
     std::error_code ec;

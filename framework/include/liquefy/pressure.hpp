@@ -70,7 +70,6 @@ class PressureDiffusion {
   bool started_ = false;
   double t_from_ = 0, t_to_ = 0;  // the interval of the current source ramp
   FvOperator op_;
-  bool jac_stale_ = true;
   double h_last_ = 0;
   DiffusionStats stats_;
   std::unique_ptr<Cvode> cv_;

@@ -50,8 +50,6 @@ class PluginRegistry {
                                  const PluginContext& ctx) const;
 
  private:
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
   std::vector<std::filesystem::path> search_path_;
   std::deque<PluginEntry> plugins_;  // deque: entries never move (scenarios point at them)
   std::vector<RejectedLibrary> rejected_;
