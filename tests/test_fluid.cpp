@@ -9,6 +9,8 @@
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/pressure.hpp"
 #include "liquefy/simulation.hpp"
+#include "liquefy/measure.hpp"
+#include "liquefy/output.hpp"
 #include <filesystem>
 #include <spdlog/spdlog.h>
 #include "support.hpp"
@@ -368,4 +370,62 @@ TEST_CASE("hpp, dpp and drained swap by one key; at De << 1 dpp and drained agre
     CHECK(std::get<std::string>(*s.get("plugins.fluid")) == model);
   }
   CHECK(phi["dpp"] == Approx(phi["drained"]).margin(1e-4));
+}
+
+namespace {
+
+// A fluid model serving a prescribed pressure field on a grid, for diagnostics tests.
+class PrescribedFluid final : public FluidModel {
+ public:
+  PrescribedFluid(double width, double level) : g_(width, level, 0.02, 0.01), p_(g_.size(), 0.0) {}
+  void setup(World&, const PermeabilityLaw*) override {}
+  void update(World&, double, double) override {}
+  const std::vector<double>& pressure() const override { return p_; }
+  const FluidGrid* grid() const override { return &g_; }
+  double level() const override { return g_.level(); }
+  double fluid_density() const override { return 1000; }
+  double viscosity() const override { return 1e-3; }
+  double kappa0() const override { return 6.1e-11; }
+  FluidGrid g_;
+  std::vector<double> p_;
+};
+
+}  // namespace
+
+TEST_CASE("front tracker recovers the speed of a synthetic front with noise", "[diagnostic][front]") {
+  // P' = sigma0(y) above the front, sigma0(y_front) below (paper Eqs. 26-27), plus 5 % noise;
+  // the front rises at 0.02 m/s. The tracker must recover u_front within 2 %.
+  World w;
+  w.width = 0.4;
+  for (int c = 0; c < 40; ++c) w.add_grain(GrainKind::Wall, 0.005 + 0.01 * c, 0.0, 0.005, 2640);
+  for (int row = 1; row <= 27; ++row)
+    for (int c = 0; c < 40; ++c) w.add_grain(GrainKind::Free, 0.005 + 0.01 * c, 0.01 * row, 0.005, 2640);
+  PrescribedFluid fluid(w.width, 0.28);
+  auto front = make<Diagnostic>("front", {{"window", "0.05"}});
+  auto solid = make<SolidModel>("dem2d");
+  auto law = make<ContactLaw>("linear-spring-dashpot");
+  solid->setup(w, *law);
+  TimeSeries out(temp_dir("front") + "/front.csv");
+  front->start(w, out);
+  // the tracker's own grad sigma0 (it measures phi0 of this world the same way)
+  const double phi0 = liquefy::measure_layer(w, 0.02).porosity;
+  const double gs = (1 - phi0) * (2640 - 1000) * 9.81, H = 0.28, u = 0.02;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  const FluidGrid& g = fluid.g_;
+  for (int k = 0; k <= 1200; ++k) {
+    w.time = 0.01 * k;  // 0 .. 12 s in steps of 10 ms
+    const double yf = 0.02 + u * w.time;
+    for (std::size_t iy = 0; iy < g.ny(); ++iy)
+      for (std::size_t ix = 0; ix < g.nx(); ++ix) {
+        const double y = g.yc(iy), sigma = gs * (H - std::max(y, yf));
+        fluid.p_[g.index(ix, iy)] = sigma + 0.05 * gs * g.dy() * noise(rng);
+      }
+    front->execute(w, *solid, &fluid, out);
+  }
+  Summary s;
+  front->end(w, s);
+  const double measured = std::get<double>(*s.get("front.measured.u_front_m_per_s"));
+  INFO("measured u_front " << measured << " m/s, prescribed " << u);
+  CHECK(measured == Approx(u).epsilon(0.02));
 }
