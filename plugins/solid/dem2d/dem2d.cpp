@@ -56,50 +56,14 @@ class Dem2d final : public SolidModel {
   // zeroed on the way (the next compute_forces accumulates into them).
   void first_half(World& w, double dt) override {
     auto t0 = Clock::now();
-    const std::size_t n = w.size();
-    const double h = 0.5 * dt, g = w.gravity, c = w.viscous_damping;
-    double* __restrict x = w.x.data();
-    double* __restrict y = w.y.data();
-    double* __restrict th = w.theta.data();
-    double* __restrict vx = w.vx.data();
-    double* __restrict vy = w.vy.data();
-    double* __restrict om = w.omega.data();
-    double* __restrict fx = w.fx.data();
-    double* __restrict fy = w.fy.data();
-    double* __restrict tq = w.tq.data();
-    const double* __restrict ex = w.fx_ext.data();
-    const double* __restrict ey = w.fy_ext.data();
-    const double* __restrict im = w.inv_m.data();
-    const double* __restrict iI = w.inv_I.data();
-    const double* __restrict x0 = x0_.data();
-    const double* __restrict y0 = y0_.data();
-    double dmax2 = 0;
-#pragma omp parallel for num_threads(threads_) if (threads_ > 1) reduction(max : dmax2) schedule(static)
-    for (std::size_t i = 0; i < n; ++i) {
-      const double mask = im[i] > 0.0 ? 1.0 : 0.0;
-      const double ux = vx[i] + h * ((fx[i] + ex[i]) * im[i] - mask * c * vx[i]);
-      const double uy = vy[i] + h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * vy[i]));
-      const double uo = om[i] + h * (tq[i] * iI[i] - mask * c * om[i]);
-      vx[i] = ux;
-      vy[i] = uy;
-      om[i] = uo;
-      fx[i] = 0.0;
-      fy[i] = 0.0;
-      tq[i] = 0.0;
-      x[i] += dt * ux;
-      y[i] += dt * uy;
-      th[i] += dt * uo;
-      const double ddx = x[i] - x0[i], ddy = y[i] - y0[i];
-      dmax2 = std::max(dmax2, ddx * ddx + ddy * ddy);
-    }
-    moved2_ = dmax2;  // walls are moved again by the driver: checked in compute_forces
+    moved2_ = integrate<true>(w, dt);  // walls move again in the driver: see compute_forces
     forces_zeroed_ = true;
     stats_.time_integrate += seconds_since(t0);
   }
 
   void second_half(World& w, double dt) override {
     auto t0 = Clock::now();
-    kick(w, 0.5 * dt);
+    integrate<false>(w, dt);
     stats_.time_integrate += seconds_since(t0);
   }
 
@@ -166,27 +130,51 @@ class Dem2d final : public SolidModel {
   const std::vector<ContactBatch>& contacts() const override { return batches_; }
 
  private:
-  // v += h a, omega += h alpha, a = (F_contact + F_ext)/m + g - c v  (walls: inv_m = 0, no g)
-  void kick(World& w, double h) {
+  // Half kick v += (dt/2) a, omega += (dt/2) alpha with a = (F_contact + F_ext)/m + g - c v
+  // (walls: inv_m = 0, no gravity, no damping). Drift: then x += dt v, theta += dt omega, the
+  // force arrays are zeroed and the largest squared displacement since the last list build is
+  // returned. One source, two loops (a template, so the branch is resolved at compile time).
+  template <bool Drift>
+  double integrate(World& w, double dt) {
     const std::size_t n = w.size();
+    const double h = 0.5 * dt, g = w.gravity, c = w.viscous_damping;
+    double* __restrict x = w.x.data();
+    double* __restrict y = w.y.data();
+    double* __restrict th = w.theta.data();
     double* __restrict vx = w.vx.data();
     double* __restrict vy = w.vy.data();
     double* __restrict om = w.omega.data();
-    const double* __restrict fx = w.fx.data();
-    const double* __restrict fy = w.fy.data();
-    const double* __restrict tq = w.tq.data();
+    double* __restrict fx = w.fx.data();
+    double* __restrict fy = w.fy.data();
+    double* __restrict tq = w.tq.data();
     const double* __restrict ex = w.fx_ext.data();
     const double* __restrict ey = w.fy_ext.data();
     const double* __restrict im = w.inv_m.data();
     const double* __restrict iI = w.inv_I.data();
-    const double g = w.gravity, c = w.viscous_damping;
-#pragma omp parallel for num_threads(threads_) if (threads_ > 1) schedule(static)
+    const double* __restrict x0 = x0_.data();
+    const double* __restrict y0 = y0_.data();
+    double dmax2 = 0;
+#pragma omp parallel for num_threads(threads_) if (threads_ > 1) reduction(max : dmax2) schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
       const double mask = im[i] > 0.0 ? 1.0 : 0.0;
-      vx[i] += h * ((fx[i] + ex[i]) * im[i] - mask * c * vx[i]);
-      vy[i] += h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * vy[i]));
-      om[i] += h * (tq[i] * iI[i] - mask * c * om[i]);
+      const double ux = vx[i] + h * ((fx[i] + ex[i]) * im[i] - mask * c * vx[i]);
+      const double uy = vy[i] + h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * vy[i]));
+      const double uo = om[i] + h * (tq[i] * iI[i] - mask * c * om[i]);
+      vx[i] = ux;
+      vy[i] = uy;
+      om[i] = uo;
+      if constexpr (Drift) {
+        fx[i] = 0.0;
+        fy[i] = 0.0;
+        tq[i] = 0.0;
+        x[i] += dt * ux;
+        y[i] += dt * uy;
+        th[i] += dt * uo;
+        const double ddx = x[i] - x0[i], ddy = y[i] - y0[i];
+        dmax2 = std::max(dmax2, ddx * ddx + ddy * ddy);
+      }
     }
+    return dmax2;
   }
 
   // Touching pairs of list slots [k0, k1) into the batch; history of separated pairs reset.
