@@ -25,7 +25,6 @@ std::unique_ptr<Plugin> make_plugin(const std::string& name,
   Params p = parse_section(to_string(e.manifest->role), e.options, raw, "test");
   PluginContext ctx;
   ctx.log = std::make_shared<spdlog::logger>(name, std::make_shared<spdlog::sinks::null_sink_mt>());
-  ctx.scenario_dir = LIQUEFY_TEST_DATA_DIR;
   ctx.instance = name;
   return registry().create(e, p, ctx);
 }

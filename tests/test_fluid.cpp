@@ -130,7 +130,8 @@ TEST_CASE("temporal error follows the CVODE tolerance", "[fluid][physics]") {
 
 TEST_CASE("conservation: fluid leaving through the top equals the solid volume flux", "[fluid][physics]") {
   // Grains of a lattice all moving down at u over a resting wall: div u_s integrates to -u L d
-  // (the bottom row's face), so the drained pressure must push u L d of fluid per second out
+  // (the discrete sum telescopes to the top face), so the drained pressure must push u L d of
+  // fluid per second out
   // through the top face (discrete Darcy flux of the top row), to solver round-off.
   World w;
   w.width = 0.24;
@@ -156,11 +157,10 @@ TEST_CASE("conservation: fluid leaving through the top equals the solid volume f
     outflow += kKappa / kEta * d.pressure()[k] / (0.5 * g.dy()) * g.dx() * depth;  // q = -k/eta dP/dy
   }
   INFO("source " << source << " m^3/s, outflow " << outflow << " m^3/s");
-  // Bottom cells average the wall's zero velocity with the grains': the integral is -u L d times
-  // the moving fraction of the bottom face; the identity outflow = -source is exact.
+  // Finite volumes telescope: the integral of div u_s is the top row's u_s (every top cell holds
+  // grains moving at -u) times the top face, whatever the wall does to the bottom row.
   CHECK(outflow == Approx(-source).epsilon(1e-9));
-  CHECK(source < 0);
-  CHECK(-source == Approx(u * w.width * depth).epsilon(0.5));
+  CHECK(-source == Approx(u * w.width * depth).epsilon(1e-12));
 }
 
 TEST_CASE("grain <-> grid interpolation conserves solid volume and momentum", "[fluid]") {

@@ -87,7 +87,6 @@ void FluidGrid::deposit(const World& w) {
   std::fill(usx_.begin(), usx_.end(), 0.0);
   std::fill(usy_.begin(), usy_.end(), 0.0);
   std::fill(r2_.begin(), r2_.end(), 0.0);
-  deposited_volume_ = mom_x_ = mom_y_ = 0;
   for (std::size_t i = 0; i < w.size(); ++i) {
     if (w.y[i] > level_) continue;
     const double V = sphere_volume(w.r[i]) * (w.kind[i] == GrainKind::Wall ? 0.5 : 1.0);
@@ -99,9 +98,6 @@ void FluidGrid::deposit(const World& w) {
       usy_[s.c[k]] += wv * w.vy[i];
       r2_[s.c[k]] += wv * w.r[i] * w.r[i];
     }
-    deposited_volume_ += V;
-    mom_x_ += V * w.vx[i];
-    mom_y_ += V * w.vy[i];
   }
   const double cell = dx_ * dy_ * d_mean_;
   for (std::size_t c = 0; c < size(); ++c) {

@@ -67,7 +67,6 @@ void GridFluid::update(World& w, double t, double dt) {
   grid_.deposit(w);
   perm_->evaluate(grid_.phi().data(), grid_.r2().data(), kappa_.data(), grid_.size());
   grid_.divergence(div_);
-  prepare(w);
   if (dt > 0) solve(t, dt);
   grid_.gradient(p_, gx_, gy_);
   buoy_.resize(w.size());

@@ -74,7 +74,6 @@ struct Simulation::Impl {
     PluginContext ctx;
     ctx.log = std::make_shared<spdlog::logger>(sec.name, sinks);
     ctx.log->set_level(log->level());
-    ctx.scenario_dir = scenario.file.parent_path();
     ctx.instance = sec.name;
     return plugin_cast<T>(registry.create(*sec.plugin, sec.params, ctx),
                           "[" + sec.name + "] " + sec.plugin->manifest->name);
@@ -236,7 +235,6 @@ Summary Simulation::run(const fs::path& run_dir) {
 
   // ---- initialisation (may run preparation stages through ctx.advance) ----
   InitContext ctx;
-  ctx.dt = I.dt;
   ctx.advance = [&](double duration, const std::function<double(double)>& wall_x) {
     I.ensure_solid();
     const double t0 = w.time;

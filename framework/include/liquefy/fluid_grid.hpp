@@ -70,11 +70,6 @@ class FluidGrid {
   // The solid volume a cell holds after deposit() [m^3].
   const std::vector<double>& solid_volume() const { return vol_; }
 
-  // Total solid volume deposited (for conservation checks) [m^3].
-  double deposited_volume() const { return deposited_volume_; }
-  double deposited_momentum_x() const { return mom_x_; }
-  double deposited_momentum_y() const { return mom_y_; }
-
  private:
   struct Stencil {
     std::size_t c[4];
@@ -85,7 +80,6 @@ class FluidGrid {
   std::size_t nx_ = 0, ny_ = 0;
   double width_ = 0, level_ = 0, dx_ = 0, dy_ = 0, d_mean_ = 0;
   std::vector<double> phi_, usx_, usy_, r2_, vol_;
-  double deposited_volume_ = 0, mom_x_ = 0, mom_y_ = 0;
 };
 
 }  // namespace liquefy

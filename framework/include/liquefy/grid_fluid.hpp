@@ -44,7 +44,6 @@ class GridFluid : public FluidModel {
 
  protected:
   // Advance P' over (t - dt, t] with the current coefficients and source; write p_.
-  virtual void prepare(World& w) { (void)w; }
   virtual void solve(double t, double dt) = 0;
   virtual bool drained() const = 0;
   std::vector<double> p_;

@@ -4,7 +4,6 @@
 //   const liquefy::Manifest* liquefy_plugin_manifest(); name, role, description, options, factory
 // Bump kAbiVersion whenever Manifest, PluginContext or a role interface changes layout.
 #include <boost/config.hpp>
-#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -23,11 +22,11 @@ enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initi
 const char* to_string(Role r);
 std::optional<Role> role_from_section(const std::string& section);  // "diagnostic.x" -> Diagnostic
 
-// Handed to a factory: the host's logger for this plugin and where the scenario lives.
+// Handed to a factory: the host's logger for this plugin instance. File options resolve with
+// Params::path (against the scenario file that set them).
 struct PluginContext {
   std::shared_ptr<spdlog::logger> log;
-  std::filesystem::path scenario_dir;  // relative paths in options resolve against it
-  std::string instance;                // the section name, e.g. "diagnostic.compaction"
+  std::string instance;  // the section name, e.g. "diagnostic.compaction"
 };
 
 struct Manifest {

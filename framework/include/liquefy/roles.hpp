@@ -147,7 +147,6 @@ struct GrainEstimate {
 struct InitContext {
   std::function<void(double duration, const std::function<double(double)>& wall_x)> advance;
   std::function<double()> kinetic_energy;  // of the free grains [J]
-  double dt = 0;                           // the run's solid time step [s]
 };
 
 class Initializer : public Plugin {

@@ -43,6 +43,7 @@ class Dpp final : public GridFluid {
     s.set("fluid.cvode.steps", static_cast<long long>(st.steps));
     s.set("fluid.cvode.rhs_evaluations", static_cast<long long>(st.rhs));
     s.set("fluid.cvode.jacobians", static_cast<long long>(st.jacobians));
+    s.set("fluid.cvode.linear_setups", static_cast<long long>(st.linear_setups));
     s.set("fluid.cvode.error_test_failures", static_cast<long long>(st.failures));
   }
 
