@@ -3,7 +3,8 @@ add_library(liquefy_core SHARED
   src/simulation.cpp src/measure.cpp)
 
 # Pore-fluid numerics shared by the fluid plugins and the tests (SUNDIALS CVODE, Eigen).
-add_library(liquefy_fluid SHARED src/fluid_grid.cpp src/pressure.cpp src/grid_fluid.cpp)
+add_library(liquefy_fluid SHARED src/fluid_grid.cpp src/pressure.cpp src/grid_fluid.cpp
+  src/profiles.cpp)
 target_link_libraries(liquefy_fluid
   PUBLIC liquefy_core
   PRIVATE liquefy_warnings Eigen3::Eigen SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared

@@ -4,6 +4,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "liquefy/registry.hpp"
 #include "liquefy/scenario.hpp"
@@ -32,6 +33,23 @@ std::string data(const std::string& file);
 std::string temp_dir(const std::string& tag);
 // Writes text to a file (creating parents).
 void write_file(const std::string& path, const std::string& text);
+// A whole file as a string ("" when missing).
+std::string slurp(const std::string& path);
+
+// The CLI run with `args` (stderr folded into out).
+struct Result {
+  int status;
+  std::string out;
+};
+Result cli(const std::string& args);
+
+// A CSV file with a header row: columns by name.
+struct Csv {
+  std::vector<std::string> names;
+  std::vector<std::vector<double>> rows;
+  std::size_t col(const std::string& name) const;  // throws when absent
+};
+Csv read_csv(const std::string& path);
 
 }  // namespace liquefy::test
 

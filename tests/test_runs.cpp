@@ -17,29 +17,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int status;
-  std::string out;
-};
-
-Result cli(const std::string& args) {
-  std::string cmd = std::string(LIQUEFY_CLI) + " " + args + " 2>&1";
-  Result r{0, ""};
-  FILE* p = ::popen(cmd.c_str(), "r");
-  REQUIRE(p);
-  char buf[4096];
-  while (std::fgets(buf, sizeof buf, p)) r.out += buf;
-  r.status = WEXITSTATUS(::pclose(p));
-  return r;
-}
-
-std::string slurp(const std::string& f) {
-  std::ifstream in(f);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 const std::string kSmall = std::string(LIQUEFY_SOURCE_DIR) + "/tests/data/small-layer.ini";
 
 }  // namespace

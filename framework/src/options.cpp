@@ -158,6 +158,27 @@ const std::string& Params::string(const std::string& key) const {
   throw Error("internal: [" + section_ + "] " + key + " is not a string option");
 }
 
+std::vector<double> Params::real_list(const std::string& key) const {
+  std::vector<double> out;
+  std::stringstream ss(string(key));
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (item.find_first_not_of(" \t") == std::string::npos) {
+      if (out.empty() && ss.eof()) break;  // "" or "  ": no values
+      fail(key, "empty item in the list (expected comma-separated numbers, e.g. 0.07,0.14,0.21)");
+    }
+    try {
+      std::size_t used = 0;
+      const double v = std::stod(item, &used);
+      if (item.find_first_not_of(" \t", used) != std::string::npos) throw std::invalid_argument(item);
+      out.push_back(v);
+    } catch (const std::logic_error&) {
+      fail(key, "'" + item + "' is not a number (expected comma-separated numbers, e.g. 0.07,0.14,0.21)");
+    }
+  }
+  return out;
+}
+
 std::string Params::path(const std::string& key) const {
   const std::string& v = string(key);
   if (v.empty() || v.front() == '/') return v;

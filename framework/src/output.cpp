@@ -64,6 +64,12 @@ const Summary::Scalar* Summary::get(const std::string& key) const {
   return nullptr;
 }
 
+const std::vector<double>* Summary::get_vector(const std::string& key) const {
+  for (const auto& it : items_)
+    if (it.key == key) return std::get_if<std::vector<double>>(&it.value);
+  return nullptr;
+}
+
 static std::string json_string(const std::string& s) {
   std::string o = "\"";
   for (char c : s) {

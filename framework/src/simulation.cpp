@@ -174,6 +174,24 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
   F.estimated_wall_s = static_cast<double>(F.steps) * static_cast<double>(F.free_grains) /
                        F.estimated_rate;
   I.dt = F.dt;
+
+  // Diagnostics: the framework's schedule against the time step, then their own checks.
+  DiagnosticCheck dc;
+  dc.fluid = static_cast<bool>(I.fluid);
+  dc.fluid_grid = I.fluid && I.fluid->has_grid();
+  dc.layer_depth = I.fluid && I.fluid->level() > 0 ? I.fluid->level() : est.height;
+  dc.dt = F.dt;
+  dc.duration = F.duration;
+  dc.period = F.period;
+  for (const auto* d : s.with_prefix("diagnostic")) {
+    if (d->params.integer("every") == 0 && d->params.real("interval") < F.dt) {
+      std::ostringstream m;
+      m << "output interval " << d->params.real("interval") << " s is shorter than the time step "
+        << F.dt << " s (give an interval >= dt, or every = N steps)";
+      d->params.fail("interval", m.str());
+    }
+  }
+  for (auto& d : I.diags) d.obj->check(dc);
 }
 
 Simulation::~Simulation() = default;
@@ -293,10 +311,13 @@ Summary Simulation::run(const fs::path& run_dir) {
   walls(0.0);
   if (I.fluid) I.fluid->update(w, 0.0, 0.0);
   I.solid->compute_forces(w, I.dt);
+  const DiagnosticContext dctx{w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, run_dir};
   for (auto& d : I.diags) {
     d.series = TimeSeries(run_dir / (d.name + ".csv"));
-    d.obj->start(w, d.series);
-    d.obj->execute(w, *I.solid, I.fluid.get(), d.series);
+    d.obj->start(dctx, d.series);
+  }
+  for (auto& d : I.diags) {
+    d.obj->execute(dctx, d.series);
     d.next = d.interval;
   }
 
@@ -313,7 +334,7 @@ Summary Simulation::run(const fs::path& run_dir) {
       for (auto& d : I.diags) {
         bool due = d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * I.dt;
         if (due) {
-          d.obj->execute(w, *I.solid, I.fluid.get(), d.series);
+          d.obj->execute(dctx, d.series);
           if (d.every == 0)
             while (d.next <= w.time + 0.5 * I.dt) d.next += d.interval;
         }
@@ -327,7 +348,10 @@ Summary Simulation::run(const fs::path& run_dir) {
                    "{} left",
                    w.time, F.duration, 100.0 * static_cast<double>(k + 1) / static_cast<double>(steps),
                    rate, rate * nfree, hms(static_cast<double>(steps - k - 1) / rate));
-          for (auto& d : I.diags) d.series.flush();
+          for (auto& d : I.diags) {
+            d.series.flush();
+            d.obj->write(dctx);
+          }
           t_last = now;
           last_step = w.step;
         }
@@ -340,7 +364,13 @@ Summary Simulation::run(const fs::path& run_dir) {
   const double run_wall = std::chrono::duration<double>(Clock::now() - t_start).count();
 
   for (auto& d : I.diags) {
-    d.obj->end(w, summary);
+    try {
+      d.obj->write(dctx);
+      d.obj->end(dctx, summary);
+    } catch (const std::exception& e) {  // a failing diagnostic must not lose the others' outputs
+      log.error("[diagnostic.{}] {}", d.name, e.what());
+      if (status == "completed") status = std::string("diagnostic ") + d.name + " failed: " + e.what();
+    }
     d.series.flush();
   }
   if (I.fluid) I.fluid->summarize(summary);
@@ -401,12 +431,22 @@ Summary run_scenario(const RunRequest& req, const PluginRegistry& registry) {
     if (!req.force)
       throw Error("run folder " + out.string() +
                   " exists; pass --force to replace it or --out DIR to write elsewhere");
-    fs::remove_all(out);
+    std::error_code rec;
+    fs::remove_all(out, rec);
+    if (rec) throw Error("cannot replace the run folder " + out.string() + ": " + rec.message());
   }
-  fs::create_directories(out);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec)
+    throw Error("cannot create the run folder " + out.string() + ": " + ec.message() +
+                " (choose another with --out DIR)");
   {
     std::ofstream ini(out / "resolved.ini");
     ini << resolved.to_ini();
+    ini.flush();
+    if (!ini)
+      throw Error("cannot write to the run folder " + out.string() +
+                  " (permission denied or disk full; choose another with --out DIR)");
   }
   sim.log_to(out / "log.txt");
   log->info("run folder {}", out.string());

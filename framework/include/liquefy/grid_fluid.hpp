@@ -32,6 +32,8 @@ class GridFluid : public FluidModel {
   void summarize(Summary& s) const override;
 
   const FluidGrid* grid() const override { return &grid_; }
+  bool has_grid() const override { return true; }
+  const std::vector<double>& permeability_field() const override { return kappa_; }
   double level() const override { return level_; }
   double fluid_density() const override { return rho_f_; }
   double viscosity() const override { return eta_; }

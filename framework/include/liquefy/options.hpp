@@ -81,6 +81,9 @@ class Params {
   // A file-name option: relative paths resolve against the directory of the scenario file that
   // set the key (a base file's paths stay its own), the working directory for --set values.
   std::string path(const std::string& key) const;
+  // A string option holding comma-separated numbers ("0.07, 0.14"); fails naming the key on
+  // anything else. Empty string: empty list.
+  std::vector<double> real_list(const std::string& key) const;
   bool has(const std::string& key) const { return values_.count(key) != 0; }
   bool is_default(const std::string& key) const;
   const std::map<std::string, Value>& values() const { return values_; }

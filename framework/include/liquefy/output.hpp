@@ -36,6 +36,7 @@ class Summary {
   std::string to_json() const;
   void write(const std::filesystem::path& file) const;
   const Scalar* get(const std::string& key) const;
+  const std::vector<double>* get_vector(const std::string& key) const;
 
  private:
   struct Item {

@@ -16,7 +16,7 @@ class logger;
 
 namespace liquefy {
 
-inline constexpr int kAbiVersion = 2;
+inline constexpr int kAbiVersion = 3;
 
 enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
 const char* to_string(Role r);

@@ -2,6 +2,7 @@
 // The plugin roles: one abstract interface each. Hot loops dispatch once per batch: a contact
 // law sees every touching pair of a step in one call; the solid steps every grain in one call.
 #include <cstddef>
+#include <filesystem>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -103,17 +104,24 @@ class FluidModel : public Plugin {
   virtual std::string check_report(const FluidCheckInput&) const { return {}; }
   // For diagnostics: P' at cell centres on grid() (empty / null for hpp), and the parameters
   // the theory's predictions need.
-  virtual const std::vector<double>& pressure() const {
-    static const std::vector<double> none;
-    return none;
-  }
+  virtual const std::vector<double>& pressure() const { return pressure_none(); }
   virtual const FluidGrid* grid() const { return nullptr; }
+  // True when grid() and pressure() serve a field (known before setup, for checks).
+  virtual bool has_grid() const { return false; }
+  // The permeability at cell centres of grid() [m^2] (empty without a grid).
+  virtual const std::vector<double>& permeability_field() const { return pressure_none(); }
   virtual double level() const = 0;         // fluid level [m]
   virtual double fluid_density() const = 0;  // [kg/m^3]
   virtual double viscosity() const { return 0; }  // [Pa s] (0: no Darcy flow modelled)
   virtual double kappa0() const { return 0; }     // reference permeability [m^2]
   // The permeability law at a porosity and mean squared radius (kappa0 when there is none).
   virtual double permeability_at(double, double) const { return kappa0(); }
+
+ protected:
+  static const std::vector<double>& pressure_none() {
+    static const std::vector<double> none;
+    return none;
+  }
 };
 
 // ---------------------------------------------------------------- driver
@@ -158,15 +166,41 @@ class Initializer : public Plugin {
 };
 
 // ---------------------------------------------------------------- diagnostic
-// Life cycle (as OpenFOAM's function objects): start, execute (at the interval the framework
-// owns), end. Rows go to a time series the framework opened for this diagnostic.
+// What a diagnostic sees at every call. The framework owns the schedule ([diagnostic.*] every /
+// interval) and the run folder; a diagnostic that writes files of its own puts them under
+// run_dir.
+struct DiagnosticContext {
+  const World& world;
+  const SolidModel& solid;
+  const FluidModel* fluid;  // the scenario's fluid model, or null when it has none
+  DriveInfo drive;          // omega = 0 without a driver
+  double dt = 0;            // solid time step [s]
+  double duration = 0;      // run length [s]
+  std::filesystem::path run_dir;
+};
+
+// What `liquefy check` knows before anything runs, for a diagnostic's own checks.
+struct DiagnosticCheck {
+  double layer_depth = 0;  // depth below the fluid level down to the wall's centre line [m] (0: unknown)
+  bool fluid_grid = false;  // the fluid model has a pressure grid (dpp, drained)
+  bool fluid = false;       // the scenario has a fluid model
+  double dt = 0;            // solid time step [s]
+  double duration = 0;      // run length [s]
+  double period = 0;        // shaking period [s] (0: no driver)
+};
+
+// Life cycle (as OpenFOAM's function objects): check (before the run folder exists), start
+// (after initialisation, before the first step: settings that depend on the loaded layer are
+// checked here), execute (at the framework's schedule), write (files the diagnostic keeps open
+// or in memory: called with the progress lines and before end), end (summary.json).
+// Bad settings throw liquefy::Error through Params::fail, naming the key.
 class Diagnostic : public Plugin {
  public:
-  virtual void start(const World& w, TimeSeries& out) = 0;
-  // fluid: the scenario's fluid model, or null when it has none.
-  virtual void execute(const World& w, const SolidModel& solid, const FluidModel* fluid,
-                       TimeSeries& out) = 0;
-  virtual void end(const World& w, Summary& summary) = 0;
+  virtual void check(const DiagnosticCheck&) const {}
+  virtual void start(const DiagnosticContext& c, TimeSeries& out) = 0;
+  virtual void execute(const DiagnosticContext& c, TimeSeries& out) = 0;
+  virtual void write(const DiagnosticContext&) {}
+  virtual void end(const DiagnosticContext& c, Summary& summary) = 0;
 };
 
 }  // namespace liquefy

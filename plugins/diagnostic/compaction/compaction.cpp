@@ -18,11 +18,13 @@ class Compaction final : public Diagnostic {
   explicit Compaction(const Params& p)
       : column_(p.real("column_width")), window_(p.real("average_window")) {}
 
-  void start(const World&, TimeSeries& out) override {
+  void start(const DiagnosticContext&, TimeSeries& out) override {
     out.columns({"phi", "dphi_rel", "phi_bulk", "dphi_bulk_rel", "height", "ke_translation", "ke_rotation", "coordination"});
   }
 
-  void execute(const World& w, const SolidModel& solid, const FluidModel*, TimeSeries& out) override {
+  void execute(const DiagnosticContext& ctx, TimeSeries& out) override {
+    const World& w = ctx.world;
+    const SolidModel& solid = ctx.solid;
     const LayerMeasure m = measure_layer(w, column_);
     if (!have0_) {
       phi0_ = m.porosity;
@@ -51,7 +53,8 @@ class Compaction final : public Diagnostic {
     last_ = m;
   }
 
-  void end(const World& w, Summary& s) override {
+  void end(const DiagnosticContext& ctx, Summary& s) override {
+    const World& w = ctx.world;
     s.set("compaction.phi0", phi0_);
     s.set("compaction.phi0_bulk", bulk0_);
     s.set("compaction.height0_m", h0_);

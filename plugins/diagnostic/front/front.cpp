@@ -1,14 +1,26 @@
-// front — the compaction front and the drained theory's figures (paper Sec. V, Eqs. 21-25).
+// front — the compaction-front tracker and the drained theory's figures (paper Sec. V,
+// Eqs. 21-27, Figs. 6, 8, 9, 11).
 //
-// Over windows of `window` seconds (one shaking period by default) it averages the row means of
-// the vertical pressure gradient, normalised by the static effective stress gradient
+// Over windows of `window` seconds (0: one shaking period) it averages the row profiles of
+// liquefy/profiles.hpp, in particular the gradient ratio
 //   ratio(y) = -dP'/dy / grad sigma0,   grad sigma0 = (1 - phi0)(rho_s - rho_f) g  (Eq. 6),
-// which is ~1 in the pressurised, compacting zone above the front and ~0 in the drained,
-// compacted layer below it. Front height (noise-robust): the base plus the total thickness of
-// the rows whose window-mean ratio is below `threshold` (1/2). From the samples with the front
-// inside (fit_from, fit_to) of the depth it fits u_front, and over the same span the compaction
-// rate d<phi>/dt, and writes both beside Eq. 25 and Eq. 21 in summary.json.
-// Parameters: window [s], threshold [1], phi_c [1], fit_from, fit_to [1], column_width [m].
+// ~1 in the pressurised, compacting zone above the front and ~0 in the drained, compacted layer
+// below it. Front height (noise-robust): the total thickness of the rows whose window-mean
+// ratio is below `threshold` (1/2) — a count, not a first crossing, so one noisy row moves it by
+// one row at most. Two independent estimates cross-check it, over the rows below the initial
+// surface: the thickness of the rows not settling (window-mean u_sy above -threshold u_sy0,
+// Eq. 22) and of the rows still shaken (u_sx amplitude sqrt(2) rms above threshold A omega).
+//
+// Fit: y_front = y0 + u_front t (Eq. 26) over the windows after the front's lowest point while
+// it lies within (fit_from, fit_to) of the depth; the compaction rate d<phi>/dt over the same
+// span. summary.json: both beside Eqs. 21, 22, 25; per-row start and end of the pressurisation
+// episode (Fig. 9 arrows; start: window-mean P' first reaches threshold sigma0(y); end: the
+// ratio falls below threshold for good), beside the front model's end (y - y0) / u_front; and
+// measured P'(y) at `profile_times` beside Eq. 27 (P' = sigma0(y) above the front,
+// sigma0(y_front) below) for the fitted front and for Eq. 25's speed from the same y0.
+// Parameters: window [s], threshold [1], phi_c [1], fit_from, fit_to [1], column_width [m],
+// profile_times [s].
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -17,12 +29,15 @@
 #include "liquefy/measure.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/plugin.hpp"
+#include "liquefy/profiles.hpp"
 
 namespace liquefy {
 namespace {
 
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
 struct Fit {
-  double slope = std::numeric_limits<double>::quiet_NaN(), intercept = slope;
+  double slope = kNaN, intercept = kNaN;
   std::size_t n = 0;
 };
 Fit line_fit(const std::vector<double>& x, const std::vector<double>& y) {
@@ -43,124 +58,206 @@ Fit line_fit(const std::vector<double>& x, const std::vector<double>& y) {
 class Front final : public Diagnostic {
  public:
   explicit Front(const Params& p)
-      : window_(p.real("window")), threshold_(p.real("threshold")), phi_c_(p.real("phi_c")),
-        fit_from_(p.real("fit_from")), fit_to_(p.real("fit_to")), column_(p.real("column_width")) {
+      : params_(p), window_(p.real("window")), threshold_(p.real("threshold")),
+        phi_c_(p.real("phi_c")), fit_from_(p.real("fit_from")), fit_to_(p.real("fit_to")),
+        column_(p.real("column_width")), profile_times_(p.real_list("profile_times")) {
     p.require(fit_to_ > fit_from_, "fit_to", "must exceed fit_from");
+    for (double t : profile_times_) p.require(t >= 0, "profile_times", "times must be >= 0 s");
   }
 
-  void start(const World&, TimeSeries& out) override {
-    out.columns({"y_front", "depth_front", "ratio_mean", "phi"});
+  void check(const DiagnosticCheck& c) const override {
+    if (!c.fluid_grid)
+      throw Error("[" + params_.section() +
+                  "] front needs a fluid model with a pressure grid ([fluid] plugin = dpp or drained)");
+    if (window_ == 0 && c.period <= 0)
+      params_.fail("window", "window = 0 means one shaking period, but the scenario has no [driver]");
+    if (window_ > 0 && window_ < c.dt) params_.fail("window", "the window is shorter than the time step");
   }
 
-  void execute(const World& w, const SolidModel&, const FluidModel* fluid, TimeSeries& out) override {
-    const FluidGrid* g = fluid ? fluid->grid() : nullptr;
-    if (!g) throw Error("[diagnostic] front: the fluid model has no pressure grid (use dpp or drained)");
-    if (!started_) {
-      const LayerMeasure m = measure_layer(w, column_);
-      phi0_ = m.porosity;
-      h0_ = m.height;
-      double rho_s = 0;
-      for (std::size_t i = 0; i < w.size(); ++i)
-        if (w.kind[i] == GrainKind::Free) {
-          rho_s = w.m[i] / sphere_volume(w.r[i]);
-          break;
-        }
-      grad_sigma0_ = (1 - phi0_) * (rho_s - fluid->fluid_density()) * std::abs(w.gravity);
-      // kappa0 in Eqs. 21-25 is the permeability of the initial layer: the law at phi0 and the
-      // grains' mean squared radius (not the law's reference point, which may differ).
-      double r2 = 0;
-      std::size_t nf = 0;
-      for (std::size_t i = 0; i < w.size(); ++i)
-        if (w.kind[i] == GrainKind::Free) {
-          r2 += w.r[i] * w.r[i];
-          ++nf;
-        }
-      kappa0_ = fluid->permeability_at(phi0_, r2 / static_cast<double>(nf));
-      eta_ = fluid->viscosity();
-      level_ = g->level();
-      sum_.assign(g->ny(), 0.0);
-      t_window_ = w.time + window_;
-      started_ = true;
-    }
-    const auto rows = g->row_average(fluid->pressure());
-    const std::size_t ny = g->ny();
+  void start(const DiagnosticContext& c, TimeSeries& out) override {
+    const FluidGrid* g = c.fluid ? c.fluid->grid() : nullptr;
+    if (!g || !c.fluid->has_grid())
+      throw Error("[" + params_.section() + "] front needs a fluid model with a pressure grid");
+    ref_ = layer_reference(c.world, c.fluid, column_);
+    level_ = g->level();
+    dy_ = g->dy();
+    wall_speed_ = c.drive.amplitude * c.drive.omega;
+    const double w = window_ > 0 ? window_ : 2 * M_PI / c.drive.omega;
+    avg_ = WindowedProfiles(w);
+    d_mean_ = measure_layer(c.world, column_).mean_diameter;
+    out.columns({"y_front", "depth_front", "ratio_mean", "phi", "y_front_usy", "y_front_usx"});
+  }
+
+  void execute(const DiagnosticContext& c, TimeSeries& out) override {
+    const FluidGrid* g = c.fluid->grid();
+    if (!avg_.add(c.world.time, row_profiles(*g, &c.fluid->pressure(), ref_.grad_sigma0))) return;
+    const RowProfiles& m = avg_.mean();
+    const std::size_t ny = m.rows();
+    double below = 0, mean = 0, still_usy = 0, still_usx = 0;
     for (std::size_t k = 0; k < ny; ++k) {
-      const double above = k + 1 < ny ? rows[k + 1] : 0.0;
-      const double dy = k + 1 < ny ? g->dy() : 0.5 * g->dy();
-      sum_[k] += -(above - rows[k]) / dy / grad_sigma0_;
-    }
-    ++count_;
-    if (w.time + 1e-12 < t_window_) return;
-    double below = 0, mean = 0;
-    for (std::size_t k = 0; k < ny; ++k) {
-      const double r = sum_[k] / static_cast<double>(count_);
-      mean += r / static_cast<double>(ny);
-      if (r < threshold_) below += g->dy();
+      mean += m.grad_ratio[k] / static_cast<double>(ny);
+      if (m.grad_ratio[k] < threshold_) below += dy_;
+      if (m.y[k] < ref_.height - d_mean_) {  // rows that hold grains throughout
+        if (m.usy[k] > -threshold_ * ref_.u_sy0) still_usy += dy_;
+        if (std::sqrt(2.0) * avg_.usx_rms()[k] > threshold_ * wall_speed_) still_usx += dy_;
+      }
     }
     const double y_front = std::min(below, level_);
-    const LayerMeasure m = measure_layer(w, column_);
-    out.row(w.time, {y_front, level_ - y_front, mean, m.porosity});
-    samples_.push_back({w.time - 0.5 * window_, y_front, m.porosity, mean});
-    std::fill(sum_.begin(), sum_.end(), 0.0);
-    count_ = 0;
-    t_window_ += window_;
+    const double y_usx = wall_speed_ > 0 ? still_usx : kNaN;
+    const LayerMeasure lm = measure_layer(c.world, column_);
+    out.row(c.world.time, {y_front, level_ - y_front, mean, lm.porosity, still_usy, y_usx});
+    samples_.push_back({avg_.t_mid(), y_front, lm.porosity, still_usy, y_usx});
+    p_rows_.push_back(m.p);
+    ratio_rows_.push_back(m.grad_ratio);
+    y_rows_ = m.y;
   }
 
-  void end(const World&, Summary& s) override {
-    std::vector<double> t, y, tp, ph;
-    double t_first = -1, t_cross = -1;
-    for (const auto& q : samples_) {
-      if (q.y > fit_from_ * level_ && q.y < fit_to_ * level_) {
-        t.push_back(q.t);
-        y.push_back(q.y);
-        if (t_first < 0) t_first = q.t;
+  void end(const DiagnosticContext&, Summary& s) override {
+    // ---- front fit (Eq. 26) ----
+    std::size_t k_min = 0;
+    for (std::size_t k = 0; k < samples_.size(); ++k)
+      if (samples_[k].y < samples_[k_min].y) k_min = k;
+    auto fit_of = [&](double Sample::*field, double* t_cross) {
+      std::vector<double> t, y;
+      for (std::size_t k = k_min; k < samples_.size(); ++k) {
+        const double v = samples_[k].*field;
+        if (!std::isfinite(v)) continue;
+        if (v > fit_from_ * level_ && v < fit_to_ * level_) {
+          t.push_back(samples_[k].t);
+          y.push_back(v);
+        }
+        if (t_cross && *t_cross < 0 && !t.empty() && v >= fit_to_ * level_) *t_cross = samples_[k].t;
       }
-      if (t_cross < 0 && q.y >= fit_to_ * level_ && t_first >= 0) t_cross = q.t;
-    }
-    const Fit ff = line_fit(t, y);
+      return std::make_pair(line_fit(t, y), t);
+    };
+    double t_cross = -1;
+    const auto [ff, tfit] = fit_of(&Sample::y, &t_cross);
+    const auto [fu, tu] = fit_of(&Sample::y_usy, nullptr);
+    const auto [fx, tx] = fit_of(&Sample::y_usx, nullptr);
     // compaction rate over the front's sweep (the linear phase)
+    std::vector<double> tp, ph;
     for (const auto& q : samples_)
-      if (!t.empty() && q.t >= t.front() && q.t <= t.back()) {
+      if (!tfit.empty() && q.t >= tfit.front() && q.t <= tfit.back()) {
         tp.push_back(q.t);
         ph.push_back(q.phi);
       }
     const Fit fc = line_fit(tp, ph);
-    const double usy = kappa0_ / eta_ * grad_sigma0_;  // Eq. 22 (magnitude, downward)
-    const double phi_end = samples_.empty() ? phi0_ : samples_.back().phi;
-    s.set("front.phi0", phi0_);
-    s.set("front.height0_m", h0_);
-    s.set("front.grad_sigma0_pa_per_m", grad_sigma0_);
-    s.set("front.kappa0_m2", kappa0_);
+    const double usy = ref_.u_sy0, phi0 = ref_.phi0;
+    const double phi_end = samples_.empty() ? phi0 : samples_.back().phi;
+    const double u25 = phi0 > phi_end ? (1 - phi0) / (phi0 - phi_end) * usy : kNaN;
+    s.set("front.phi0", phi0);
+    s.set("front.height0_m", ref_.height);
+    s.set("front.level_m", level_);
+    s.set("front.grad_sigma0_pa_per_m", ref_.grad_sigma0);
+    s.set("front.kappa0_m2", ref_.kappa0);
+    s.set("front.windows", static_cast<long long>(samples_.size()));
     s.set("front.predicted.u_sy_m_per_s", usy);
-    s.set("front.predicted.compaction_rate_per_s", -usy * (1 - phi0_) / h0_);  // Eq. 21
+    s.set("front.predicted.compaction_rate_per_s", -usy * (1 - phi0) / ref_.height);  // Eq. 21
     s.set("front.predicted.u_front_paper_phi_m_per_s", (1 - 0.434) / (0.434 - 0.429) * usy);
     s.set("front.predicted.u_front_phi_c_option_m_per_s",
-          phi0_ > phi_c_ ? (1 - phi0_) / (phi0_ - phi_c_) * usy : std::nan(""));
-    s.set("front.predicted.u_front_measured_phi_m_per_s",
-          phi0_ > phi_end ? (1 - phi0_) / (phi0_ - phi_end) * usy : std::nan(""));
+          phi0 > phi_c_ ? (1 - phi0) / (phi0 - phi_c_) * usy : kNaN);
+    s.set("front.predicted.u_front_measured_phi_m_per_s", u25);
     s.set("front.measured.u_front_m_per_s", ff.slope);
     s.set("front.measured.y0_m", ff.intercept);
+    s.set("front.measured.y0_below_surface_m", ff.intercept - ref_.height);  // the paper's y0 (< 0)
     s.set("front.measured.fit_samples", static_cast<long long>(ff.n));
     s.set("front.measured.compaction_rate_per_s", fc.slope);
     s.set("front.measured.phi_end", phi_end);
     s.set("front.measured.crossing_time_s", t_cross);
+    s.set("front.cross_check.u_front_from_usy_m_per_s", fu.slope);
+    s.set("front.cross_check.u_front_from_usx_m_per_s", fx.slope);
+    s.set("front.cross_check.fit_samples_usy", static_cast<long long>(fu.n));
+    s.set("front.cross_check.fit_samples_usx", static_cast<long long>(fx.n));
+    double mad_u = 0, mad_x = 0;
+    std::size_t nu = 0, nx = 0;
+    for (const auto& q : samples_) {
+      if (std::isfinite(q.y_usy)) { mad_u += std::abs(q.y_usy - q.y); ++nu; }
+      if (std::isfinite(q.y_usx)) { mad_x += std::abs(q.y_usx - q.y); ++nx; }
+    }
+    s.set("front.cross_check.mean_abs_diff_usy_m", nu ? mad_u / static_cast<double>(nu) : kNaN);
+    s.set("front.cross_check.mean_abs_diff_usx_m", nx ? mad_x / static_cast<double>(nx) : kNaN);
+
+    // ---- pressurisation episodes per row (Fig. 9 arrows) ----
+    std::vector<double> ey, es, ee, ep, ep25;
+    for (std::size_t k = 0; k < y_rows_.size(); ++k) {
+      const double y = y_rows_[k], sig = ref_.sigma0(y);
+      if (!(sig > 0) || y > ref_.height - d_mean_) continue;
+      double start = kNaN, end = kNaN;
+      std::size_t ks = samples_.size();
+      for (std::size_t n = 0; n < samples_.size(); ++n)
+        if (p_rows_[n][k] >= threshold_ * sig) {
+          start = samples_[n].t;
+          ks = n;
+          break;
+        }
+      bool pressurised = false;  // the row's gradient reached the threshold after the start
+      for (std::size_t n = ks; n < samples_.size() && !pressurised; ++n)
+        pressurised = ratio_rows_[n][k] >= threshold_;
+      if (pressurised && ratio_rows_.back()[k] < threshold_) {
+        std::size_t n = samples_.size();
+        while (n > ks + 1 && ratio_rows_[n - 1][k] < threshold_) --n;  // first of the final run
+        if (n > ks) end = samples_[n - 1].t;
+      }
+      ey.push_back(y);
+      es.push_back(start);
+      ee.push_back(end);
+      ep.push_back(ff.slope > 0 ? (y - ff.intercept) / ff.slope : kNaN);
+      ep25.push_back(u25 > 0 ? (y - ff.intercept) / u25 : kNaN);
+    }
+    s.set("front.episodes.y_m", ey);
+    s.set("front.episodes.start_s", es);
+    s.set("front.episodes.end_s", ee);
+    s.set("front.episodes.model_end_fit_s", ep);
+    s.set("front.episodes.model_end_eq25_s", ep25);
+
+    // ---- P'(y) at requested times beside Eq. 27 (Fig. 11) ----
+    std::vector<double> times, sig;
+    for (double y : y_rows_) sig.push_back(ref_.sigma0(y));
+    s.set("front.profiles.y_m", y_rows_);
+    s.set("front.profiles.sigma0_pa", sig);
+    int idx = 0;
+    for (double t : profile_times_) {
+      if (samples_.empty() || t > samples_.back().t + 0.5 * avg_window()) continue;
+      std::size_t best = 0;
+      for (std::size_t n = 0; n < samples_.size(); ++n)
+        if (std::abs(samples_[n].t - t) < std::abs(samples_[best].t - t)) best = n;
+      auto model = [&](double u) {
+        std::vector<double> p;
+        const double yf = std::clamp(ff.intercept + u * t, 0.0, ref_.height);
+        for (double y : y_rows_) p.push_back(ref_.sigma0(std::max(y, yf)));
+        return p;
+      };
+      const std::string key = "front.profiles.t" + std::to_string(idx++);
+      s.set(key + ".time_s", t);
+      s.set(key + ".window_centre_s", samples_[best].t);
+      s.set(key + ".measured_pa", p_rows_[best]);
+      s.set(key + ".model_fit_pa", std::isfinite(ff.slope) ? model(ff.slope) : std::vector<double>{});
+      s.set(key + ".model_eq25_pa", std::isfinite(u25) && std::isfinite(ff.intercept) ? model(u25)
+                                                                                       : std::vector<double>{});
+      times.push_back(t);
+    }
+    s.set("front.profiles.times_s", times);
   }
 
  private:
   struct Sample {
-    double t, y, phi, ratio;
+    double t, y, phi, y_usy, y_usx;
   };
+  double avg_window() const { return samples_.size() > 1 ? samples_[1].t - samples_[0].t : 0.0; }
+
+  Params params_;
   double window_, threshold_, phi_c_, fit_from_, fit_to_, column_;
-  bool started_ = false;
-  double phi0_ = 0, h0_ = 0, grad_sigma0_ = 0, kappa0_ = 0, eta_ = 0, level_ = 0, t_window_ = 0;
-  std::vector<double> sum_;
-  std::size_t count_ = 0;
+  std::vector<double> profile_times_;
+  LayerReference ref_;
+  WindowedProfiles avg_;
+  double level_ = 0, dy_ = 0, wall_speed_ = 0, d_mean_ = 0;
   std::vector<Sample> samples_;
+  std::vector<std::vector<double>> p_rows_, ratio_rows_;
+  std::vector<double> y_rows_;
 };
 
 void declare(OptionSet& o) {
-  o.real("window", 0.0833, "s", "Averaging window (one shaking period at Gamma = 0.25, A = 0.0431 cm)",
-         Range::positive())
+  o.real("window", 0.0, "s", "Averaging window; 0 = one shaking period", Range::non_negative())
       .real("threshold", 0.5, "1", "Gradient ratio separating pressurised from drained rows",
             Range::fraction_open())
       .real("phi_c", 0.429, "1", "Compacted porosity for the Eq. 25 prediction",
@@ -168,7 +265,9 @@ void declare(OptionSet& o) {
       .real("fit_from", 0.15, "1", "Fit u_front while the front is above this fraction of the depth",
             Range::between(0, 1))
       .real("fit_to", 0.85, "1", "... and below this fraction", Range::between(0, 1))
-      .real("column_width", 0.02, "m", "Column width for the layer porosity", Range::positive());
+      .real("column_width", 0.02, "m", "Column width for the layer porosity", Range::positive())
+      .string("profile_times", "0.65,1.97,3.29,4.62,9.47",
+              "Times of the P'(y) profiles beside Eq. 27 in summary.json (the paper's Fig. 11) [s]");
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
@@ -179,6 +278,7 @@ std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
 }  // namespace liquefy
 
 LIQUEFY_PLUGIN("front", ::liquefy::Role::Diagnostic,
-               "Compaction-front tracker: front height from the pressure-gradient ratio, u_front "
-               "and the compaction rate beside Eqs. 21-25",
+               "Compaction-front tracker: front height from the pressure-gradient ratio (cross-"
+               "checked with u_sy and the u_sx amplitude), u_front, pressurisation episodes and "
+               "Eq. 27 profiles beside Eqs. 21-27",
                ::liquefy::declare, ::liquefy::create)

@@ -1,71 +1,148 @@
 // probes — dynamic pore pressure P' against time at given depths below the fluid level (paper
-// Fig. 9), horizontally averaged over the grid row(s) at that height. Needs a grid fluid model
-// (dpp, drained). Parameters: depths [m] (comma separated, measured down from the level).
+// Fig. 9), horizontally averaged over the grid rows at that depth, raw and smoothed over a
+// window of `smooth_cycles` shaking periods (a centred running mean, computed at the end of the
+// run into probes_smoothed.csv). Each depth also gets the static effective stress sigma0 there
+// (the plateau P' rises to under full pressurisation) and, for Fig. 10, the row means of the
+// grains' vertical velocity u_sy and of dP'/dy at the probe.
+// Needs a grid fluid model (dpp, drained). Depths outside the layer are refused before the run.
+// Parameters: depths [m] (comma separated, measured down from the level), smooth_cycles,
+// column_width [m].
+#include <cmath>
+#include <fstream>
 #include <sstream>
 
 #include "liquefy/error.hpp"
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/plugin.hpp"
+#include "liquefy/profiles.hpp"
 
 namespace liquefy {
 namespace {
 
 class Probes final : public Diagnostic {
  public:
-  explicit Probes(const Params& p) : params_(p) {
-    std::stringstream ss(p.string("depths"));
-    std::string item;
-    while (std::getline(ss, item, ',')) {
-      try {
-        std::size_t used = 0;
-        const double d = std::stod(item, &used);
-        if (item.find_first_not_of(" \t", used) != std::string::npos) throw std::invalid_argument(item);
-        if (!(d >= 0)) p.fail("depths", "depths must be >= 0 m (measured down from the fluid level)");
-        depths_.push_back(d);
-      } catch (const std::logic_error&) {
-        p.fail("depths", "expected comma-separated depths in metres, e.g. 0.07,0.14,0.21");
-      }
-    }
+  explicit Probes(const Params& p)
+      : params_(p), depths_(p.real_list("depths")), smooth_(p.integer("smooth_cycles")),
+        column_(p.real("column_width")) {
     p.require(!depths_.empty(), "depths", "give at least one depth");
+    for (double d : depths_)
+      if (!(d > 0)) p.fail("depths", "depths must be > 0 m (measured down from the fluid level)");
   }
 
-  void start(const World&, TimeSeries& out) override {
+  void check(const DiagnosticCheck& c) const override {
+    if (!c.fluid_grid)
+      no_grid();
+    check_depths(c.layer_depth);
+    if (smooth_ > 0 && c.period <= 0)
+      params_.fail("smooth_cycles", "smoothing over shaking cycles needs a [driver] (set 0 for none)");
+  }
+
+  void start(const DiagnosticContext& c, TimeSeries& out) override {
+    const FluidGrid* g = c.fluid ? c.fluid->grid() : nullptr;
+    if (!g || !c.fluid->has_grid())
+      no_grid();
+    check_depths(g->level());
+    ref_ = layer_reference(c.world, c.fluid, column_);
+    period_ = c.drive.omega > 0 ? 2 * M_PI / c.drive.omega : 0.0;
+    file_smoothed_ = c.run_dir / "probes_smoothed.csv";
     std::vector<std::string> cols;
     for (double d : depths_) {
       std::ostringstream n;
       n << "P_depth_" << d;
       cols.push_back(n.str());
     }
+    for (double d : depths_) {
+      std::ostringstream n;
+      n << "usy_depth_" << d;
+      cols.push_back(n.str());
+    }
+    for (double d : depths_) {
+      std::ostringstream n;
+      n << "dPdy_depth_" << d;
+      cols.push_back(n.str());
+    }
+    names_ = cols;
     out.columns(cols);
   }
 
-  void execute(const World& w, const SolidModel&, const FluidModel* fluid, TimeSeries& out) override {
-    const FluidGrid* g = fluid ? fluid->grid() : nullptr;
-    if (!g) throw Error("[diagnostic] probes: the fluid model has no pressure grid (use dpp or drained)");
-    if (!checked_) {
-      for (double d : depths_)
-        if (d > g->level())
-          params_.fail("depths", "depth " + std::to_string(d) + " m lies below the wall (the layer is " +
-                                     std::to_string(g->level()) + " m deep)");
-      checked_ = true;
-    }
-    const auto rows = g->row_average(fluid->pressure());
+  void execute(const DiagnosticContext& c, TimeSeries& out) override {
+    const FluidGrid* g = c.fluid->grid();
+    const RowProfiles r = row_profiles(*g, &c.fluid->pressure(), 1.0);  // ratio = -dP'/dy
     std::vector<double> v;
-    for (double d : depths_) v.push_back(g->at_height(rows, g->level() - d, 0.0));
-    out.row(w.time, v);
+    for (double d : depths_) v.push_back(g->at_height(r.p, g->level() - d, 0.0));
+    for (double d : depths_) v.push_back(g->at_height(r.usy, g->level() - d, r.usy.back()));
+    for (double d : depths_) v.push_back(-g->at_height(r.grad_ratio, g->level() - d, r.grad_ratio.back()));
+    out.row(c.world.time, v);
+    t_.push_back(c.world.time);
+    rows_.push_back(std::move(v));
   }
 
-  void end(const World&, Summary&) override {}
+  void end(const DiagnosticContext& c, Summary& s) override {
+    const FluidGrid* g = c.fluid->grid();
+    std::vector<double> sigma;
+    for (double d : depths_) sigma.push_back(ref_.sigma0(g->level() - d));
+    s.set("probes.depths_m", depths_);
+    s.set("probes.sigma0_pa", sigma);
+    s.set("probes.smooth_window_s", static_cast<double>(smooth_) * period_);
+    // centred running mean over smooth_cycles periods (two pointers over the samples)
+    std::ofstream o(file_smoothed_);
+    o.precision(10);
+    o << "t";
+    for (const auto& n : names_) o << ',' << n;
+    o << '\n';
+    const double half = 0.5 * static_cast<double>(smooth_) * period_;
+    std::vector<double> sum(names_.size(), 0.0);
+    std::size_t lo = 0, hi = 0;
+    for (std::size_t k = 0; k < t_.size(); ++k) {
+      while (hi < t_.size() && t_[hi] <= t_[k] + half + 1e-12) {
+        for (std::size_t j = 0; j < sum.size(); ++j) sum[j] += rows_[hi][j];
+        ++hi;
+      }
+      while (t_[lo] < t_[k] - half - 1e-12) {
+        for (std::size_t j = 0; j < sum.size(); ++j) sum[j] -= rows_[lo][j];
+        ++lo;
+      }
+      o << t_[k];
+      for (double v : sum) o << ',' << v / static_cast<double>(hi - lo);
+      o << '\n';
+    }
+    if (!o) throw Error("[diagnostic] probes: cannot write " + file_smoothed_.string());
+  }
 
  private:
+  [[noreturn]] void no_grid() const {
+    throw Error("[" + params_.section() +
+                "] probes needs a fluid model with a pressure grid ([fluid] plugin = dpp or drained)");
+  }
+  void check_depths(double depth) const {
+    if (!(depth > 0)) return;  // unknown before the layer exists (a sediment initializer)
+    for (double d : depths_)
+      if (d >= depth) {
+        std::ostringstream m;
+        m << "depth " << d << " m lies outside the layer: the fluid level is " << depth
+          << " m above the wall (give depths in (0, " << depth << ") m)";
+        params_.fail("depths", m.str());
+      }
+  }
+
   Params params_;
   std::vector<double> depths_;
-  bool checked_ = false;
+  long long smooth_;
+  double column_, period_ = 0;
+  LayerReference ref_;
+  std::filesystem::path file_smoothed_;
+  std::vector<std::string> names_;
+  std::vector<double> t_;
+  std::vector<std::vector<double>> rows_;
 };
 
 void declare(OptionSet& o) {
-  o.string("depths", "0.07,0.14,0.21", "Depths below the fluid level, comma separated [m]");
+  o.string("depths", "0.07,0.14,0.21", "Depths below the fluid level, comma separated [m]")
+      .integer("smooth_cycles", 8, "Running-mean window of probes_smoothed.csv in shaking periods "
+               "(the paper's Fig. 9 uses 8; 0 = none)", Range::non_negative())
+      .real("column_width", 0.02, "m", "Column width for the initial layer porosity (sigma0)",
+            Range::positive());
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
@@ -76,5 +153,6 @@ std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
 }  // namespace liquefy
 
 LIQUEFY_PLUGIN("probes", ::liquefy::Role::Diagnostic,
-               "Pore pressure P' against time at given depths (row-averaged)", ::liquefy::declare,
-               ::liquefy::create)
+               "Pore pressure P' against time at given depths (row-averaged, raw and smoothed "
+               "over shaking cycles), with u_sy and dP'/dy there",
+               ::liquefy::declare, ::liquefy::create)

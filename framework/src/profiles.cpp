@@ -1,0 +1,116 @@
+#include "liquefy/profiles.hpp"
+
+#include <cmath>
+
+#include "liquefy/measure.hpp"
+
+namespace liquefy {
+
+void RowProfiles::resize(std::size_t n) {
+  for (auto* v : {&y, &usx, &usy, &phi, &p, &grad_ratio}) v->assign(n, 0.0);
+}
+
+RowProfiles row_profiles(const FluidGrid& g, const std::vector<double>* pressure,
+                         double grad_sigma0) {
+  RowProfiles r;
+  const std::size_t nx = g.nx(), ny = g.ny();
+  r.resize(ny);
+  const auto& vol = g.solid_volume();
+  for (std::size_t iy = 0; iy < ny; ++iy) {
+    double v = 0, ux = 0, uy = 0, ph = 0, pp = 0;
+    for (std::size_t ix = 0; ix < nx; ++ix) {
+      const std::size_t c = g.index(ix, iy);
+      v += vol[c];
+      ux += vol[c] * g.usx()[c];
+      uy += vol[c] * g.usy()[c];
+      ph += g.phi()[c];
+      if (pressure && !pressure->empty()) pp += (*pressure)[c];
+    }
+    const double n = static_cast<double>(nx);
+    r.y[iy] = g.yc(iy);
+    r.usx[iy] = v > 0 ? ux / v : 0.0;
+    r.usy[iy] = v > 0 ? uy / v : 0.0;
+    r.phi[iy] = ph / n;
+    r.p[iy] = pp / n;
+  }
+  if (grad_sigma0 > 0)
+    for (std::size_t iy = 0; iy < ny; ++iy) {
+      const double pn = iy + 1 < ny ? r.p[iy + 1] : -r.p[iy];  // P' = 0 on the top face
+      const double ps = iy > 0 ? r.p[iy - 1] : r.p[iy];        // no flow at the wall
+      r.grad_ratio[iy] = -(pn - ps) / (2 * g.dy()) / grad_sigma0;
+    }
+  return r;
+}
+
+LayerReference layer_reference(const World& w, const FluidModel* fluid, double column_width) {
+  LayerReference ref;
+  const LayerMeasure m = measure_layer(w, column_width);
+  ref.phi0 = m.porosity;
+  ref.height = m.height;
+  std::size_t nf = 0;
+  for (std::size_t i = 0; i < w.size(); ++i)
+    if (w.kind[i] == GrainKind::Free) {
+      if (nf == 0) ref.rho_s = w.m[i] / sphere_volume(w.r[i]);
+      ref.r2_mean += w.r[i] * w.r[i];
+      ++nf;
+    }
+  if (nf > 0) ref.r2_mean /= static_cast<double>(nf);
+  ref.rho_f = fluid ? fluid->fluid_density() : 0.0;
+  ref.grad_sigma0 = (1 - ref.phi0) * (ref.rho_s - ref.rho_f) * std::abs(w.gravity);
+  if (fluid) {
+    ref.kappa0 = fluid->permeability_at(ref.phi0, ref.r2_mean);
+    ref.eta = fluid->viscosity();
+  }
+  ref.u_sy0 = ref.eta > 0 ? ref.kappa0 / ref.eta * ref.grad_sigma0 : 0.0;
+  return ref;
+}
+
+bool WindowedProfiles::add(double t, const RowProfiles& r) {
+  if (window_ <= 0) {
+    mean_ = r;
+    rms_.resize(r.rows());
+    for (std::size_t k = 0; k < r.rows(); ++k) rms_[k] = std::abs(r.usx[k]);
+    t_mid_ = t;
+    last_count_ = 1;
+    return true;
+  }
+  if (!open_) {
+    t_end_ = t + window_;
+    open_ = true;
+  }
+  if (count_ == 0) {
+    sum_.resize(r.rows());
+    sum_sq_.assign(r.rows(), 0.0);
+    sum_t_ = 0;
+  }
+  sum_t_ += t;
+  for (std::size_t k = 0; k < r.rows(); ++k) {
+    sum_.y[k] = r.y[k];
+    sum_.usx[k] += r.usx[k];
+    sum_.usy[k] += r.usy[k];
+    sum_.phi[k] += r.phi[k];
+    sum_.p[k] += r.p[k];
+    sum_.grad_ratio[k] += r.grad_ratio[k];
+    sum_sq_[k] += r.usx[k] * r.usx[k];
+  }
+  ++count_;
+  if (t + 1e-12 * std::max(1.0, std::abs(t)) < t_end_) return false;
+  const double n = static_cast<double>(count_);
+  mean_ = sum_;
+  rms_.resize(r.rows());
+  for (std::size_t k = 0; k < r.rows(); ++k) {
+    mean_.usx[k] /= n;
+    mean_.usy[k] /= n;
+    mean_.phi[k] /= n;
+    mean_.p[k] /= n;
+    mean_.grad_ratio[k] /= n;
+    rms_[k] = std::sqrt(sum_sq_[k] / n);
+  }
+  t_mid_ = sum_t_ / n;
+  last_count_ = count_;
+  count_ = 0;
+  while (t_end_ <= t + 1e-12 * std::max(1.0, std::abs(t))) t_end_ += window_;
+  return true;
+}
+
+}  // namespace liquefy

@@ -1,0 +1,110 @@
+// profiles — horizontally averaged u_sx, u_sy, phi, P' and grad P'_y / grad sigma0 on a (y, t)
+// grid: the space-time maps of the paper's Figs. 5, 6 and 8 (liquefy/profiles.hpp defines each
+// field). With a grid fluid (dpp, drained) the rows are the fluid grid's; otherwise (hpp, no
+// fluid) the diagnostic deposits the grains on a grid of its own, `spacing` apart, up to the
+// fluid level (or the layer's top plus two diameters).
+// Rows of profiles.csv: t, y, usx, usy, phi, P, grad_ratio, usx_rms: one per grid row and
+// output time; with cycles = k (or window > 0) each output is the mean over k shaking periods
+// and t is the window's centre (usx_rms: root mean square of usx over the window).
+// Parameters: cycles, window [s], spacing [m], column_width [m].
+#include <cmath>
+#include <optional>
+
+#include "liquefy/error.hpp"
+#include "liquefy/measure.hpp"
+#include "liquefy/output.hpp"
+#include "liquefy/plugin.hpp"
+#include "liquefy/profiles.hpp"
+
+namespace liquefy {
+namespace {
+
+class Profiles final : public Diagnostic {
+ public:
+  explicit Profiles(const Params& p)
+      : params_(p), cycles_(p.integer("cycles")), window_(p.real("window")),
+        spacing_(p.real("spacing")), column_(p.real("column_width")) {}
+
+  void check(const DiagnosticCheck& c) const override {
+    if (window_ == 0 && cycles_ > 0 && c.period <= 0)
+      params_.fail("cycles", "averaging over shaking cycles needs a [driver] (or give window in seconds)");
+  }
+
+  void start(const DiagnosticContext& c, TimeSeries& out) override {
+    const World& w = c.world;
+    ref_ = layer_reference(w, c.fluid, column_);
+    double window = window_;
+    if (window == 0 && cycles_ > 0) window = static_cast<double>(cycles_) * 2 * M_PI / c.drive.omega;
+    avg_ = WindowedProfiles(window);
+    if (!(c.fluid && c.fluid->has_grid())) {
+      const LayerMeasure m = measure_layer(w, column_);
+      const double d = m.mean_diameter;
+      const double level = std::max(c.fluid ? c.fluid->level() : 0.0, m.height + 2 * d);
+      const double spacing = spacing_ > 0 ? spacing_ : 2 * d;
+      if (spacing < d)
+        params_.fail("spacing", "spacing " + std::to_string(spacing) +
+                                    " m is below a mean grain diameter (" + std::to_string(d) +
+                                    " m): rows would hold no grains");
+      own_.emplace(w.width, level, spacing, d);
+    }
+    out.columns({"y", "usx", "usy", "phi", "P", "grad_ratio", "usx_rms"});
+  }
+
+  void execute(const DiagnosticContext& c, TimeSeries& out) override {
+    const FluidGrid* g = nullptr;
+    const std::vector<double>* p = nullptr;
+    if (own_) {
+      own_->deposit(c.world);
+      g = &*own_;
+    } else {
+      g = c.fluid->grid();
+      p = &c.fluid->pressure();
+    }
+    if (!avg_.add(c.world.time, row_profiles(*g, p, ref_.grad_sigma0))) return;
+    const RowProfiles& m = avg_.mean();
+    for (std::size_t k = 0; k < m.rows(); ++k)
+      out.row(avg_.t_mid(), {m.y[k], m.usx[k], m.usy[k], m.phi[k], m.p[k], m.grad_ratio[k],
+                             avg_.usx_rms()[k]});
+    ++outputs_;
+  }
+
+  void end(const DiagnosticContext&, Summary& s) override {
+    s.set("profiles.outputs", static_cast<long long>(outputs_));
+    s.set("profiles.grad_sigma0_pa_per_m", ref_.grad_sigma0);
+    s.set("profiles.u_sy0_m_per_s", ref_.u_sy0);
+    s.set("profiles.height0_m", ref_.height);
+  }
+
+ private:
+  Params params_;
+  long long cycles_;
+  double window_, spacing_, column_;
+  LayerReference ref_;
+  WindowedProfiles avg_;
+  std::optional<FluidGrid> own_;
+  long long outputs_ = 0;
+};
+
+void declare(OptionSet& o) {
+  o.integer("cycles", 0, "Average each output over this many shaking periods (0 = instantaneous)",
+            Range::non_negative())
+      .real("window", 0.0, "s", "Averaging window in seconds (overrides cycles when > 0)",
+            Range::non_negative())
+      .real("spacing", 0.0, "m",
+            "Row spacing when the fluid has no grid (hpp, none); 0 = 2 mean grain diameters",
+            Range::non_negative())
+      .real("column_width", 0.02, "m", "Column width for the initial layer porosity phi0",
+            Range::positive());
+}
+
+std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
+  return std::make_unique<Profiles>(p);
+}
+
+}  // namespace
+}  // namespace liquefy
+
+LIQUEFY_PLUGIN("profiles", ::liquefy::Role::Diagnostic,
+               "Horizontally averaged u_sx, u_sy, phi, P', grad P'_y / grad sigma0 against height "
+               "and time (space-time maps), optionally averaged over shaking cycles",
+               ::liquefy::declare, ::liquefy::create)

@@ -1,0 +1,396 @@
+// Diagnostics on synthetic, known fields: row profiles and window means, the profiles, contacts
+// and front plugins, the snapshot files read back, and the bad-input checks of issue 4.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <regex>
+#include <sstream>
+
+#include "liquefy/fluid_grid.hpp"
+#include "liquefy/measure.hpp"
+#include "liquefy/output.hpp"
+#include "liquefy/profiles.hpp"
+#include "support.hpp"
+
+using namespace liquefy;
+using namespace liquefy::test;
+using Catch::Matchers::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A fluid model serving a prescribed pressure field (and, after deposit, prescribed grain
+// velocities) on a grid: the diagnostics see exactly what the test sets.
+class PrescribedFluid final : public FluidModel {
+ public:
+  PrescribedFluid(double width, double level) : g_(width, level, 0.02, 0.01), p_(g_.size(), 0.0) {}
+  void setup(World&, const PermeabilityLaw*) override {}
+  void update(World&, double, double) override {}
+  const std::vector<double>& pressure() const override { return p_; }
+  const FluidGrid* grid() const override { return &g_; }
+  bool has_grid() const override { return true; }
+  double level() const override { return g_.level(); }
+  double fluid_density() const override { return 1000; }
+  double viscosity() const override { return 1e-3; }
+  double kappa0() const override { return 6.1e-11; }
+  FluidGrid g_;
+  std::vector<double> p_;
+};
+
+// A 40 x 27 square lattice of 1 cm grains on a wall row, 40 cm wide.
+World lattice() {
+  World w;
+  w.width = 0.4;
+  for (int c = 0; c < 40; ++c) w.add_grain(GrainKind::Wall, 0.005 + 0.01 * c, 0.0, 0.005, 2640);
+  for (int row = 1; row <= 27; ++row)
+    for (int c = 0; c < 40; ++c) w.add_grain(GrainKind::Free, 0.005 + 0.01 * c, 0.01 * row, 0.005, 2640);
+  return w;
+}
+
+struct Rig {
+  World w = lattice();
+  PrescribedFluid fluid{0.4, 0.28};
+  std::unique_ptr<ContactLaw> law = make<ContactLaw>("linear-spring-dashpot");
+  std::unique_ptr<SolidModel> solid = make<SolidModel>("dem2d");
+  DriveInfo drive;
+  std::string dir;
+  explicit Rig(const std::string& tag) : dir(temp_dir(tag)) {
+    solid->setup(w, *law);
+    fluid.g_.deposit(w);
+  }
+  DiagnosticContext ctx() const { return DiagnosticContext{w, *solid, &fluid, drive, 1e-5, 12, dir}; }
+};
+
+}  // namespace
+
+TEST_CASE("row profiles: volume-weighted velocities, porosity, exact gradient ratio", "[diagnostic][profiles]") {
+  // Each lattice row moves with a known velocity; P' is linear, G (H - y) with P' = 0 at the
+  // level, so the central difference is exact except in the bottom row, where dP'/dy = 0 at the
+  // wall halves it (FluidGrid::gradient's rule). Tolerance: round-off.
+  World w = lattice();
+  for (std::size_t i = 0; i < w.size(); ++i)
+    if (w.kind[i] == GrainKind::Free) {
+      w.vx[i] = 0.1;
+      w.vy[i] = -0.01 * w.y[i];
+    }
+  FluidGrid g(w.width, 0.28, 0.02, 0.01);
+  g.deposit(w);
+  std::vector<double> p(g.size());
+  const double G = 4000, gs = 8000;
+  for (std::size_t iy = 0; iy < g.ny(); ++iy)
+    for (std::size_t ix = 0; ix < g.nx(); ++ix) p[g.index(ix, iy)] = G * (0.28 - g.yc(iy));
+  const RowProfiles r = row_profiles(g, &p, gs);
+  REQUIRE(r.rows() == g.ny());
+  for (std::size_t k = 1; k < r.rows(); ++k) {
+    CHECK(r.grad_ratio[k] == Approx(G / gs).epsilon(1e-12));
+    CHECK(r.p[k] == Approx(G * (0.28 - g.yc(k))).epsilon(1e-12));
+    CHECK(r.usx[k] == Approx(0.1).epsilon(1e-12));
+  }
+  CHECK(r.grad_ratio[0] == Approx(0.5 * G / gs).epsilon(1e-12));
+  // the volume-weighted mean of -0.01 y over a row, y spread evenly about its centre
+  for (std::size_t k = 2; k + 2 < r.rows(); ++k) CHECK(r.usy[k] == Approx(-0.01 * g.yc(k)).epsilon(0.05));
+  // interior rows of a square lattice: 1 - (pi/6) (grain volume per d^3)
+  CHECK(r.phi[5] == Approx(1 - M_PI / 6).epsilon(1e-9));
+  // without a pressure field the pressure columns are zero
+  const RowProfiles q = row_profiles(g, nullptr, gs);
+  for (std::size_t k = 0; k < q.rows(); ++k) CHECK(q.grad_ratio[k] == 0.0);
+}
+
+TEST_CASE("window means: a sinusoid averages out, its rms is amplitude / sqrt 2", "[diagnostic][profiles]") {
+  // Samples 1 ms apart over windows of two periods of a 12 Hz sinusoid: the mean of the sine is
+  // ~0 (to the sampling's rectangle-rule error), the rms U / sqrt 2 within 0.5 %.
+  WindowedProfiles avg(2.0 / 12.0);
+  RowProfiles r;
+  r.resize(1);
+  const double U = 0.02;
+  int closed = 0;
+  for (int k = 0; k <= 1000; ++k) {
+    const double t = 1e-3 * k;
+    r.usx[0] = U * std::sin(2 * M_PI * 12 * t);
+    r.p[0] = 100 + t;
+    if (avg.add(t, r)) {
+      ++closed;
+      CHECK(std::abs(avg.mean().usx[0]) < 0.02 * U);
+      CHECK(avg.usx_rms()[0] == Approx(U / std::sqrt(2.0)).epsilon(0.005));
+      CHECK(avg.mean().p[0] == Approx(100 + avg.t_mid()).margin(2e-3));
+    }
+  }
+  CHECK(closed == 6);  // 1 s of 1/6 s windows
+  WindowedProfiles every(0);
+  CHECK(every.add(0.5, r));
+  CHECK(every.t_mid() == 0.5);
+}
+
+TEST_CASE("profiles plugin writes the (y, t) map, averaged over cycles", "[diagnostic][profiles]") {
+  Rig rig("profiles");
+  rig.drive.omega = 2 * M_PI * 12;
+  rig.drive.amplitude = 4.31e-4;
+  auto prof = make<Diagnostic>("profiles", {{"cycles", "2"}});
+  TimeSeries out(rig.dir + "/profiles.csv");
+  const auto c = rig.ctx();
+  prof->start(c, out);
+  const FluidGrid& g = rig.fluid.g_;
+  for (int k = 0; k <= 500; ++k) {
+    rig.w.time = 1e-3 * k;
+    for (std::size_t i = 0; i < g.size(); ++i) rig.fluid.p_[i] = 1000 * rig.w.time;
+    prof->execute(c, out);
+  }
+  Summary s;
+  prof->end(c, s);
+  out.flush();
+  const Csv csv = read_csv(rig.dir + "/profiles.csv");
+  const std::size_t windows = 3;  // 0.5 s of 1/6 s windows
+  REQUIRE(csv.rows.size() == windows * g.ny());
+  CHECK(csv.names == std::vector<std::string>{"t", "y", "usx", "usy", "phi", "P", "grad_ratio", "usx_rms"});
+  // the first window: samples 0 .. 167 ms (the first at or after 1/6 s closes it), mean time
+  // 83.5 ms, mean P' = 1000 t there (P' is linear in t)
+  CHECK(csv.rows[0][csv.col("t")] == Approx(0.0835).epsilon(1e-9));
+  CHECK(csv.rows[0][csv.col("P")] == Approx(83.5).epsilon(1e-9));
+  CHECK(std::get<long long>(*s.get("profiles.outputs")) == static_cast<long long>(windows));
+  // without a grid fluid the plugin deposits the grains itself
+  auto own = make<Diagnostic>("profiles");
+  TimeSeries out2(rig.dir + "/own.csv");
+  DiagnosticContext c2{rig.w, *rig.solid, nullptr, rig.drive, 1e-5, 1, rig.dir};
+  own->start(c2, out2);
+  own->execute(c2, out2);
+  out2.flush();
+  const Csv o2 = read_csv(rig.dir + "/own.csv");
+  REQUIRE(o2.rows.size() > 10);
+  // its rows (up to the layer's top + 2 d) are not aligned with the 1 cm lattice: the lattice's
+  // porosity within 0.1 %
+  CHECK(o2.rows[5][o2.col("phi")] == Approx(1 - M_PI / 6).epsilon(1e-3));
+}
+
+TEST_CASE("contacts plugin: coordination and floating fraction per row", "[diagnostic][contacts]") {
+  // Bottom rows: a compressed column on each wall grain (every grain touches the one below and
+  // above, overlap 1 um: fn = kn * 1e-6 = 100 N, far above the threshold); top rows: grains
+  // 2 mm apart from everything (no contact at all). Expected per row exactly.
+  World w;
+  w.width = 0.4;
+  for (int c = 0; c < 20; ++c) w.add_grain(GrainKind::Wall, 0.01 + 0.02 * c, 0.0, 0.005, 2640);
+  for (int c = 0; c < 20; ++c)
+    for (int row = 1; row <= 4; ++row)
+      w.add_grain(GrainKind::Free, 0.01 + 0.02 * c, row * (0.01 - 1e-6), 0.005, 2640);
+  for (int c = 0; c < 20; ++c)
+    for (int row = 0; row < 3; ++row) w.add_grain(GrainKind::Free, 0.01 + 0.02 * c, 0.1 + 0.012 * row, 0.005, 2640);
+  auto law = make<ContactLaw>("linear-spring-dashpot");
+  auto solid = make<SolidModel>("dem2d");
+  solid->setup(w, *law);
+  solid->compute_forces(w, 1e-6);
+  std::string dir = temp_dir("contacts");
+  auto diag = make<Diagnostic>("contacts", {{"spacing", "0.02"}});
+  TimeSeries out(dir + "/contacts.csv");
+  DiagnosticContext c{w, *solid, nullptr, DriveInfo{}, 1e-6, 1, dir};
+  diag->start(c, out);
+  diag->execute(c, out);
+  Summary s;
+  diag->end(c, s);
+  out.flush();
+  const Csv csv = read_csv(dir + "/contacts.csv");
+  auto row_at = [&](double y) {
+    for (const auto& r : csv.rows)
+      if (std::abs(r[csv.col("y")] - y) < 1e-9) return r;
+    FAIL("no row at " << y);
+    return std::vector<double>{};
+  };
+  // column grains at 0.009999, 0.019998, 0.029997, 0.039996 m: row [0, 0.02) holds the first
+  // two (z = 2 each: wall + next, previous + next); row [0.02, 0.04) the third (z = 2) and the
+  // top one (z = 1)
+  CHECK(row_at(0.01)[csv.col("coordination")] == Approx(2.0));
+  CHECK(row_at(0.03)[csv.col("coordination")] == Approx(1.5));
+  CHECK(row_at(0.03)[csv.col("coordination_loaded")] == Approx(1.5));
+  CHECK(row_at(0.03)[csv.col("floating_fraction")] == Approx(0.0));
+  CHECK(row_at(0.05)[csv.col("grains")] == Approx(0.0));
+  CHECK(row_at(0.11)[csv.col("floating_fraction")] == Approx(1.0));
+  CHECK(row_at(0.11)[csv.col("grains")] == Approx(40.0));
+  // layer: 80 column grains (7 contact ends per column of 4: 2+2+2+1), 60 floating
+  CHECK(std::get<double>(*s.get("contacts.start.floating_fraction")) == Approx(60.0 / 140.0));
+  CHECK(std::get<double>(*s.get("contacts.start.coordination")) == Approx(20.0 * 7 / 140.0));
+}
+
+TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks, episodes, Eq. 27 profiles",
+          "[diagnostic][front]") {
+  // P' = sigma0(max(y, y_front)) (paper Eqs. 26-27) plus 5 % noise, the front rising at
+  // 0.02 m/s from 2 cm; grains settle at u_sy0 above the front and are shaken with the wall's
+  // amplitude below it. The tracker must recover u_front within 2 % (the issue's figure), the
+  // two cross-checks within 5 % (row-quantised, no noise), the end of each row's pressurisation
+  // episode within two windows of the model's, and the Eq. 27 profile it writes must match the
+  // prescribed field away from the front.
+  Rig rig("front");
+  rig.drive.omega = 2 * M_PI * 12;
+  rig.drive.amplitude = 4.31e-4;
+  auto front = make<Diagnostic>("front", {{"window", "0.05"}, {"profile_times", "2,6"}});
+  TimeSeries out(rig.dir + "/front.csv");
+  const auto c = rig.ctx();
+  front->start(c, out);
+  const LayerReference ref = layer_reference(rig.w, &rig.fluid, 0.02);
+  const double gs = ref.grad_sigma0, H = ref.height, u = 0.02, y0 = 0.02;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  FluidGrid& g = rig.fluid.g_;
+  const double wall_speed = rig.drive.amplitude * rig.drive.omega;
+  for (int k = 0; k <= 1200; ++k) {
+    rig.w.time = 0.01 * k;  // 0 .. 12 s in steps of 10 ms
+    const double yf = y0 + u * rig.w.time;
+    for (std::size_t iy = 0; iy < g.ny(); ++iy)
+      for (std::size_t ix = 0; ix < g.nx(); ++ix) {
+        const double y = g.yc(iy), sigma = gs * (H - std::max(y, yf));
+        const std::size_t cell = g.index(ix, iy);
+        rig.fluid.p_[cell] = sigma + 0.05 * gs * g.dy() * noise(rng);
+        g.usy()[cell] = y > yf ? -ref.u_sy0 : 0.0;
+        g.usx()[cell] = y > yf ? 0.0 : wall_speed * std::sin(rig.drive.omega * rig.w.time);
+      }
+    front->execute(c, out);
+  }
+  Summary s;
+  front->end(c, s);
+  auto num = [&](const std::string& k) { return std::get<double>(*s.get(k)); };
+  INFO("u_front " << num("front.measured.u_front_m_per_s") << ", from u_sy "
+                  << num("front.cross_check.u_front_from_usy_m_per_s") << ", from u_sx "
+                  << num("front.cross_check.u_front_from_usx_m_per_s"));
+  CHECK(num("front.measured.u_front_m_per_s") == Approx(u).epsilon(0.02));
+  CHECK(num("front.measured.y0_m") == Approx(y0).margin(0.01));
+  CHECK(num("front.cross_check.u_front_from_usy_m_per_s") == Approx(u).epsilon(0.05));
+  CHECK(num("front.cross_check.u_front_from_usx_m_per_s") == Approx(u).epsilon(0.05));
+  // episodes: the model's end (y - y0) / u for rows the front passed in the run; the bottom
+  // row never reaches the threshold (dP'/dy = 0 at the wall halves its gradient): no episode
+  const auto& ey = *s.get_vector("front.episodes.y_m");
+  const auto& ee = *s.get_vector("front.episodes.end_s");
+  const auto& es = *s.get_vector("front.episodes.start_s");
+  REQUIRE(ee.size() == ey.size());
+  CHECK(std::isnan(ee[0]));
+  for (std::size_t k = 1; k < ey.size(); ++k) {
+    INFO("row at " << ey[k] << " m");
+    CHECK(es[k] == Approx(0.025));  // pressurised from the first window
+    const double model = (ey[k] - y0) / u;
+    if (model < 11.4)
+      CHECK(ee[k] == Approx(model).margin(0.1));  // two windows
+    else if (model > 11.9)
+      CHECK(std::isnan(ee[k]));  // the front has not passed by the end (12 s)
+  }
+  // Eq. 27 profile at t = 6 s from the fitted front: equals the prescribed mean field, except in
+  // the row that holds the front (the field's kink is inside it); tolerance 1 % of the largest
+  // sigma0 (the noise of one window's row mean is ~0.1 %)
+  CHECK(*s.get_vector("front.profiles.times_s") == std::vector<double>{2, 6});
+  const auto& a = *s.get_vector("front.profiles.t1.measured_pa");
+  const auto& b = *s.get_vector("front.profiles.t1.model_fit_pa");
+  REQUIRE(a.size() == b.size());
+  REQUIRE(a.size() == g.ny());
+  const double yf6 = y0 + u * 6;
+  for (std::size_t k = 0; k < a.size(); ++k)
+    if (std::abs(g.yc(k) - yf6) > g.dy()) CHECK(a[k] == Approx(b[k]).margin(0.01 * gs * H));
+}
+
+TEST_CASE("snapshots: VTK PolyData, ImageData and .pvd series read back", "[diagnostic][snapshots][cli]") {
+  // A short DPP run of the small layer with snapshots every 1 ms; the files are parsed back by
+  // a minimal XML reader: the piece sizes, every array with the right name, component count and
+  // number of values, and the collections listing every file with its time.
+  const std::string dir = temp_dir("snapshots") + "/run";
+  const std::string small = std::string(LIQUEFY_SOURCE_DIR) + "/tests/data/small-layer.ini";
+  const Result r = cli("run " + small + " --quiet --out " + dir +
+                       " --set fluid.plugin=dpp --set permeability.plugin=kozeny-carman"
+                       " --set diagnostic.snap.plugin=snapshots --set diagnostic.snap.interval=0.001");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const Packing pk = read_packing(std::string(LIQUEFY_SOURCE_DIR) + "/tests/data/small-packing.txt");
+  const std::size_t grains = pk.rows.size();
+
+  // every <DataArray ...>values</DataArray>: name -> (components, value count)
+  auto arrays = [](const std::string& xml) {
+    std::map<std::string, std::pair<int, std::size_t>> out;
+    const std::regex re("<DataArray type=\"[A-Za-z0-9]+\" Name=\"([a-z_A-Z]+)\"(?: NumberOfComponents=\"([0-9])\")? "
+                        "format=\"ascii\">([^<]*)</DataArray>");
+    for (auto it = std::sregex_iterator(xml.begin(), xml.end(), re); it != std::sregex_iterator(); ++it) {
+      std::stringstream ss((*it)[3].str());
+      std::size_t n = 0;
+      for (std::string v; ss >> v;) ++n;
+      out[(*it)[1].str()] = {(*it)[2].matched ? std::stoi((*it)[2].str()) : 1, n};
+    }
+    return out;
+  };
+  const std::string pvd = slurp(dir + "/snapshots/grains.pvd");
+  const std::regex ds("<DataSet timestep=\"([^\"]*)\" part=\"0\" file=\"([^\"]*)\"/>");
+  std::vector<std::string> files;
+  for (auto it = std::sregex_iterator(pvd.begin(), pvd.end(), ds); it != std::sregex_iterator(); ++it)
+    files.push_back((*it)[2].str());
+  REQUIRE(files.size() == 5);  // t = 0, 1, 2, 3, 4 ms
+  for (const auto& f : files) {
+    const std::string xml = slurp(dir + "/snapshots/" + f);
+    CHECK_THAT(xml, Contains("<VTKFile type=\"PolyData\""));
+    CHECK_THAT(xml, Contains("NumberOfPoints=\"" + std::to_string(grains) + "\""));
+    CHECK_THAT(xml, Contains("</VTKFile>"));
+    const auto a = arrays(xml);
+    const std::map<std::string, int> expect{{"position", 3}, {"connectivity", 1}, {"offsets", 1},
+                                            {"id", 1},       {"kind", 1},         {"radius", 1},
+                                            {"velocity", 3}, {"omega", 1},        {"theta", 1},
+                                            {"contact_force", 1}, {"normal_force", 1}};
+    for (const auto& [name, comps] : expect) {
+      INFO(f << " array " << name);
+      REQUIRE(a.count(name) == 1);
+      CHECK(a.at(name).first == comps);
+      CHECK(a.at(name).second == grains * static_cast<std::size_t>(comps));
+    }
+  }
+  const std::string gpvd = slurp(dir + "/snapshots/grid.pvd");
+  std::vector<std::string> gfiles;
+  for (auto it = std::sregex_iterator(gpvd.begin(), gpvd.end(), ds); it != std::sregex_iterator(); ++it)
+    gfiles.push_back((*it)[2].str());
+  REQUIRE(gfiles.size() == 5);
+  const std::string vti = slurp(dir + "/snapshots/" + gfiles.back());
+  std::smatch m;
+  REQUIRE(std::regex_search(vti, m, std::regex("WholeExtent=\"0 ([0-9]+) 0 ([0-9]+) 0 0\"")));
+  const std::size_t cells = std::stoul(m[1].str()) * std::stoul(m[2].str());
+  const auto a = arrays(vti);
+  for (const auto& [name, comps] : std::map<std::string, int>{{"P", 1}, {"phi", 1}, {"kappa", 1}, {"u_s", 3}}) {
+    INFO("grid array " << name);
+    REQUIRE(a.count(name) == 1);
+    CHECK(a.at(name).second == cells * static_cast<std::size_t>(comps));
+  }
+}
+
+TEST_CASE("bad diagnostic input is refused before the run starts", "[diagnostic][errors][cli]") {
+  const std::string small = std::string(LIQUEFY_SOURCE_DIR) + "/tests/data/small-layer.ini";
+  const std::string dpp = " --set fluid.plugin=dpp --set permeability.plugin=kozeny-carman";
+  const std::string dir = temp_dir("diag-errors");
+  SECTION("probe depth below the wall") {
+    const Result r = cli("check " + small + dpp +
+                         " --set diagnostic.p.plugin=probes --set diagnostic.p.depths=0.02,0.5");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("[diagnostic.p] depths = 0.02,0.5") && Contains("outside the layer"));
+  }
+  SECTION("probes without a pressure grid") {
+    const Result r = cli("check " + small + " --set diagnostic.p.plugin=probes");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("[diagnostic.p] probes needs a fluid model with a pressure grid"));
+  }
+  SECTION("malformed depths") {
+    const Result r = cli("check " + small + dpp + " --set diagnostic.p.plugin=probes --set diagnostic.p.depths=0.07,abc");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("'abc' is not a number"));
+  }
+  SECTION("output interval shorter than the time step") {
+    const Result r = cli("check " + small + " --set diagnostic.compaction.interval=1e-9");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("[diagnostic.compaction] interval = 1e-09") &&
+                          Contains("shorter than the time step"));
+  }
+  SECTION("unwritable run folder") {
+    const Result r = cli("run " + small + " --quiet --out /etc/hostname/run");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("cannot create the run folder /etc/hostname/run"));
+  }
+  SECTION("unwritable snapshot folder") {
+    const Result r = cli("run " + small + " --quiet --out " + dir + "/run" +
+                         " --set diagnostic.s.plugin=snapshots --set diagnostic.s.folder=/etc/hostname/snaps");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("[diagnostic.s] folder = /etc/hostname/snaps") && Contains("cannot write snapshots"));
+    CHECK_FALSE(fs::exists(dir + "/run/summary.json"));  // refused before the first step
+  }
+  SECTION("front window shorter than the time step") {
+    const Result r = cli("check " + small + dpp + " --set diagnostic.f.plugin=front --set diagnostic.f.window=1e-9");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("[diagnostic.f] window = 1e-09") && Contains("shorter than the time step"));
+  }
+}
