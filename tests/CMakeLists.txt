@@ -28,3 +28,8 @@ catch_discover_tests(liquefy_tests WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
 add_test(NAME docs_reference_is_current
   COMMAND sh -c "LIQUEFY_CLI=$<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}/tools/gen-reference ${PROJECT_BINARY_DIR}/reference.md >/dev/null && diff -u ${PROJECT_SOURCE_DIR}/docs/reference.md ${PROJECT_BINARY_DIR}/reference.md"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+
+# The plot tools on the small committed run folder (needs python3-numpy/matplotlib: setup-deps).
+add_test(NAME plot_tools
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-plot-tools.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/plot-tools-test)

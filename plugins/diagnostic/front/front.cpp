@@ -18,6 +18,8 @@
 // ratio falls below threshold for good), beside the front model's end (y - y0) / u_front; and
 // measured P'(y) at `profile_times` beside Eq. 27 (P' = sigma0(y) above the front,
 // sigma0(y_front) below) for the fitted front and for Eq. 25's speed from the same y0.
+// front.csv: per window, its end t, its centre t_window, the three front heights, the mean ratio
+// and the layer porosity.
 // Parameters: window [s], threshold [1], phi_c [1], fit_from, fit_to [1], column_width [m],
 // profile_times [s].
 #include <algorithm>
@@ -85,7 +87,7 @@ class Front final : public Diagnostic {
     const double w = window_ > 0 ? window_ : 2 * M_PI / c.drive.omega;
     avg_ = WindowedProfiles(w);
     d_mean_ = measure_layer(c.world, column_).mean_diameter;
-    out.columns({"y_front", "depth_front", "ratio_mean", "phi", "y_front_usy", "y_front_usx"});
+    out.columns({"t_window", "y_front", "depth_front", "ratio_mean", "phi", "y_front_usy", "y_front_usx"});
   }
 
   void execute(const DiagnosticContext& c, TimeSeries& out) override {
@@ -105,7 +107,7 @@ class Front final : public Diagnostic {
     const double y_front = std::min(below, level_);
     const double y_usx = wall_speed_ > 0 ? still_usx : kNaN;
     const LayerMeasure lm = measure_layer(c.world, column_);
-    out.row(c.world.time, {y_front, level_ - y_front, mean, lm.porosity, still_usy, y_usx});
+    out.row(c.world.time, {avg_.t_mid(), y_front, level_ - y_front, mean, lm.porosity, still_usy, y_usx});
     samples_.push_back({avg_.t_mid(), y_front, lm.porosity, still_usy, y_usx});
     p_rows_.push_back(m.p);
     ratio_rows_.push_back(m.grad_ratio);
