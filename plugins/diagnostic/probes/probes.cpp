@@ -78,19 +78,15 @@ class Probes final : public Diagnostic {
     rows_.push_back(std::move(v));
   }
 
-  void end(const DiagnosticContext& c, Summary& s) override {
-    const FluidGrid* g = c.fluid->grid();
-    std::vector<double> sigma;
-    for (double d : depths_) sigma.push_back(ref_.sigma0(g->level() - d));
-    s.set("probes.depths_m", depths_);
-    s.set("probes.sigma0_pa", sigma);
-    s.set("probes.smooth_window_s", static_cast<double>(smooth_) * period_);
-    // centred running mean over smooth_cycles periods (two pointers over the samples)
+  // The smoothed series, rewritten whole at every write (progress lines, end of run): a run
+  // stopped part way keeps it up to then.
+  void write(const DiagnosticContext&) override {
     std::ofstream o(file_smoothed_);
     o.precision(10);
     o << "t";
     for (const auto& n : names_) o << ',' << n;
     o << '\n';
+    // centred running mean over smooth_cycles periods (two pointers over the samples)
     const double half = 0.5 * static_cast<double>(smooth_) * period_;
     std::vector<double> sum(names_.size(), 0.0);
     std::size_t lo = 0, hi = 0;
@@ -107,7 +103,17 @@ class Probes final : public Diagnostic {
       for (double v : sum) o << ',' << v / static_cast<double>(hi - lo);
       o << '\n';
     }
+    o.flush();
     if (!o) throw Error("[diagnostic] probes: cannot write " + file_smoothed_.string());
+  }
+
+  void end(const DiagnosticContext& c, Summary& s) override {
+    const FluidGrid* g = c.fluid->grid();
+    std::vector<double> sigma;
+    for (double d : depths_) sigma.push_back(ref_.sigma0(g->level() - d));
+    s.set("probes.depths_m", depths_);
+    s.set("probes.sigma0_pa", sigma);
+    s.set("probes.smooth_window_s", static_cast<double>(smooth_) * period_);
   }
 
  private:
