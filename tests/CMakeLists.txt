@@ -33,3 +33,4 @@ add_test(NAME docs_reference_is_current
 add_test(NAME plot_tools
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-plot-tools.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/plot-tools-test)
+set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77)

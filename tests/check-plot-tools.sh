@@ -6,6 +6,10 @@
 # usage: check-plot-tools.sh LIQUEFY_CLI SOURCE_DIR WORK_DIR
 set -euo pipefail
 cli=$1 src=$2 work=$3
+if ! /usr/bin/python3 -c "import numpy, matplotlib" 2>/dev/null; then
+  echo "python3-numpy / python3-matplotlib missing (tools/setup-deps installs them): skipped"
+  exit 77
+fi
 rm -rf "$work" && mkdir -p "$work"
 run="$src/tests/data/run-small"
 "$src/tools/plot-run" "$run" --out "$work/figures"
@@ -17,6 +21,16 @@ for f in fig3-compaction fig5-6-velocity-maps fig7-snapshots fig8-gradient-map f
 done
 "$src/tools/compare-runs" "$run" "$run" --out "$work/compare.png"
 [[ -s "$work/compare.png" && -s "$work/compare.pdf" ]] || { echo "compare-runs drew nothing"; exit 1; }
+# a partial folder (a run stopped early, or one with fewer diagnostics): what can be drawn is,
+# the rest is skipped with a reason, and the tool succeeds
+mkdir -p "$work/partial"
+cp "$run"/summary.json "$run"/compaction.csv "$run"/profiles.csv "$work/partial/"
+head -1 "$run/contacts.csv" > "$work/partial/contacts.csv"
+"$src/tools/plot-run" "$work/partial" 2>"$work/partial.err"
+for f in fig3-compaction fig5-6-velocity-maps fig8-gradient-map; do
+  [[ -s "$work/partial/figures/$f.png" ]] || { echo "partial: missing $f"; exit 1; }
+done
+grep -q "skipped contacts-maps: contacts.csv has no rows" "$work/partial.err" || { cat "$work/partial.err"; exit 1; }
 # a run folder without diagnostics output is refused with a message
 mkdir -p "$work/empty"
 if "$src/tools/plot-run" "$work/empty" 2>"$work/err.txt"; then echo "empty folder accepted"; exit 1; fi

@@ -60,7 +60,9 @@ struct Rig {
     solid->setup(w, *law);
     fluid.g_.deposit(w);
   }
-  DiagnosticContext ctx() const { return DiagnosticContext{w, *solid, &fluid, drive, 1e-5, 12, dir}; }
+  DiagnosticContext ctx(const std::string& name) const {
+    return DiagnosticContext{w, *solid, &fluid, drive, 1e-5, 12, dir, name};
+  }
 };
 
 }  // namespace
@@ -129,7 +131,7 @@ TEST_CASE("profiles plugin writes the (y, t) map, averaged over cycles", "[diagn
   rig.drive.amplitude = 4.31e-4;
   auto prof = make<Diagnostic>("profiles", {{"cycles", "2"}});
   TimeSeries out(rig.dir + "/profiles.csv");
-  const auto c = rig.ctx();
+  const auto c = rig.ctx("profiles");
   prof->start(c, out);
   const FluidGrid& g = rig.fluid.g_;
   for (int k = 0; k <= 500; ++k) {
@@ -152,7 +154,7 @@ TEST_CASE("profiles plugin writes the (y, t) map, averaged over cycles", "[diagn
   // without a grid fluid the plugin deposits the grains itself
   auto own = make<Diagnostic>("profiles");
   TimeSeries out2(rig.dir + "/own.csv");
-  DiagnosticContext c2{rig.w, *rig.solid, nullptr, rig.drive, 1e-5, 1, rig.dir};
+  DiagnosticContext c2{rig.w, *rig.solid, nullptr, rig.drive, 1e-5, 1, rig.dir, "own"};
   own->start(c2, out2);
   own->execute(c2, out2);
   out2.flush();
@@ -182,7 +184,7 @@ TEST_CASE("contacts plugin: coordination and floating fraction per row", "[diagn
   std::string dir = temp_dir("contacts");
   auto diag = make<Diagnostic>("contacts", {{"spacing", "0.02"}});
   TimeSeries out(dir + "/contacts.csv");
-  DiagnosticContext c{w, *solid, nullptr, DriveInfo{}, 1e-6, 1, dir};
+  DiagnosticContext c{w, *solid, nullptr, DriveInfo{}, 1e-6, 1, dir, "contacts"};
   diag->start(c, out);
   diag->execute(c, out);
   Summary s;
@@ -223,7 +225,7 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
   rig.drive.amplitude = 4.31e-4;
   auto front = make<Diagnostic>("front", {{"window", "0.05"}, {"profile_times", "2,6"}});
   TimeSeries out(rig.dir + "/front.csv");
-  const auto c = rig.ctx();
+  const auto c = rig.ctx("front");
   front->start(c, out);
   const LayerReference ref = layer_reference(rig.w, &rig.fluid, 0.02);
   const double gs = ref.grad_sigma0, H = ref.height, u = 0.02, y0 = 0.02;
@@ -266,7 +268,7 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
     CHECK(es[k] == Approx(0.025));  // pressurised from the first window
     const double model = (ey[k] - y0) / u;
     if (model < 11.4)
-      CHECK(ee[k] == Approx(model).margin(0.1));  // two windows
+      CHECK(ee[k] == Approx(model).margin(0.06));  // the first window after the crossing
     else if (model > 11.9)
       CHECK(std::isnan(ee[k]));  // the front has not passed by the end (12 s)
   }
@@ -376,17 +378,47 @@ TEST_CASE("bad diagnostic input is refused before the run starts", "[diagnostic]
     CHECK_THAT(r.out, Contains("[diagnostic.compaction] interval = 1e-09") &&
                           Contains("shorter than the time step"));
   }
+  // a regular file as a parent directory: unwritable for every user, root included
+  const std::string blocker = dir + "/a-file";
+  write_file(blocker, "not a directory\n");
   SECTION("unwritable run folder") {
-    const Result r = cli("run " + small + " --quiet --out /etc/hostname/run");
+    const Result r = cli("run " + small + " --quiet --out " + blocker + "/run");
     CHECK(r.status != 0);
-    CHECK_THAT(r.out, Contains("cannot create the run folder /etc/hostname/run"));
+    CHECK_THAT(r.out, Contains("cannot create the run folder " + blocker + "/run"));
   }
-  SECTION("unwritable snapshot folder") {
+  SECTION("unwritable snapshot folder (absolute): refused by check, before the run folder exists") {
     const Result r = cli("run " + small + " --quiet --out " + dir + "/run" +
-                         " --set diagnostic.s.plugin=snapshots --set diagnostic.s.folder=/etc/hostname/snaps");
+                         " --set diagnostic.s.plugin=snapshots --set diagnostic.s.folder=" + blocker + "/snaps");
     CHECK(r.status != 0);
-    CHECK_THAT(r.out, Contains("[diagnostic.s] folder = /etc/hostname/snaps") && Contains("cannot write snapshots"));
-    CHECK_FALSE(fs::exists(dir + "/run/summary.json"));  // refused before the first step
+    CHECK_THAT(r.out, Contains("[diagnostic.s] folder = " + blocker + "/snaps") &&
+                          Contains("cannot write snapshots under " + blocker + " (not a directory)"));
+    CHECK_FALSE(fs::exists(dir + "/run"));
+  }
+  SECTION("unwritable snapshot folder (inside the run folder): refused at start, before the first step") {
+    // resolved.ini is a file in the run folder: start() cannot create a folder under it
+    const Result r = cli("run " + small + " --quiet --out " + dir + "/run2" +
+                         " --set diagnostic.s.plugin=snapshots --set diagnostic.s.folder=resolved.ini/x");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("[diagnostic.s] folder = resolved.ini/x") && Contains("cannot write snapshots"));
+    CHECK_FALSE(fs::exists(dir + "/run2/summary.json"));
+  }
+  SECTION("list options: trailing comma, non-finite values") {
+    Result r = cli("check " + small + dpp + " --set diagnostic.p.plugin=probes --set diagnostic.p.depths=0.03,");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("[diagnostic.p] depths = 0.03,") && Contains("trailing comma"));
+    r = cli("check " + small + dpp + " --set diagnostic.f.plugin=front --set diagnostic.f.profile_times=1,inf");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("'inf' is not a finite number"));
+  }
+  SECTION("snapshots with nothing to write; profiles window below its sampling interval") {
+    Result r = cli("check " + small + " --set diagnostic.s.plugin=snapshots --set diagnostic.s.grains=false"
+                   " --set diagnostic.s.fluid_grid=false");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("nothing to write"));
+    r = cli("check " + small + " --set diagnostic.q.plugin=profiles --set diagnostic.q.window=1e-4"
+            " --set diagnostic.q.interval=1e-3");
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains("[diagnostic.q] window = 0.0001") && Contains("shorter than the sampling interval"));
   }
   SECTION("front window shorter than the time step") {
     const Result r = cli("check " + small + dpp + " --set diagnostic.f.plugin=front --set diagnostic.f.window=1e-9");

@@ -160,7 +160,11 @@ const std::string& Params::string(const std::string& key) const {
 
 std::vector<double> Params::real_list(const std::string& key) const {
   std::vector<double> out;
-  std::stringstream ss(string(key));
+  const std::string& text = string(key);
+  if (text.find_first_not_of(" \t") != std::string::npos &&
+      text[text.find_last_not_of(" \t")] == ',')
+    fail(key, "trailing comma (expected comma-separated numbers, e.g. 0.07,0.14,0.21)");
+  std::stringstream ss(text);
   std::string item;
   while (std::getline(ss, item, ',')) {
     if (item.find_first_not_of(" \t") == std::string::npos) {
@@ -171,6 +175,7 @@ std::vector<double> Params::real_list(const std::string& key) const {
       std::size_t used = 0;
       const double v = std::stod(item, &used);
       if (item.find_first_not_of(" \t", used) != std::string::npos) throw std::invalid_argument(item);
+      if (!std::isfinite(v)) fail(key, "'" + item + "' is not a finite number");
       out.push_back(v);
     } catch (const std::logic_error&) {
       fail(key, "'" + item + "' is not a number (expected comma-separated numbers, e.g. 0.07,0.14,0.21)");

@@ -35,7 +35,9 @@ void TimeSeries::row(double t, const std::vector<double>& values) {
 }
 
 void TimeSeries::flush() {
-  if (out_.is_open()) out_.flush();
+  if (!out_.is_open()) return;
+  out_.flush();
+  if (!out_) throw Error("cannot write " + file_.string() + " (disk full or removed?)");
 }
 
 // ------------------------------------------------------------------ summary

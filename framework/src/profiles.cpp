@@ -109,7 +109,8 @@ bool WindowedProfiles::add(double t, const RowProfiles& r) {
   t_mid_ = sum_t_ / n;
   last_count_ = count_;
   count_ = 0;
-  while (t_end_ <= t + 1e-12 * std::max(1.0, std::abs(t))) t_end_ += window_;
+  const double eps = 1e-12 * std::max(1.0, std::abs(t));
+  if (t_end_ <= t + eps) t_end_ += std::ceil((t + eps - t_end_) / window_ + 1e-9) * window_;
   return true;
 }
 

@@ -56,6 +56,7 @@ struct Simulation::Impl {
     long long every = 0;
     double next = 0;
     TimeSeries series;
+    std::unique_ptr<DiagnosticContext> ctx;
   };
   std::vector<Diag> diags;
 
@@ -191,7 +192,10 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
       d->params.fail("interval", m.str());
     }
   }
-  for (auto& d : I.diags) d.obj->check(dc);
+  for (auto& d : I.diags) {
+    dc.interval = d.every > 0 ? static_cast<double>(d.every) * F.dt : d.interval;
+    d.obj->check(dc);
+  }
 }
 
 Simulation::~Simulation() = default;
@@ -311,13 +315,14 @@ Summary Simulation::run(const fs::path& run_dir) {
   walls(0.0);
   if (I.fluid) I.fluid->update(w, 0.0, 0.0);
   I.solid->compute_forces(w, I.dt);
-  const DiagnosticContext dctx{w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, run_dir};
   for (auto& d : I.diags) {
+    d.ctx.reset(new DiagnosticContext{w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, run_dir,
+                                      d.name});
     d.series = TimeSeries(run_dir / (d.name + ".csv"));
-    d.obj->start(dctx, d.series);
+    d.obj->start(*d.ctx, d.series);
   }
   for (auto& d : I.diags) {
-    d.obj->execute(dctx, d.series);
+    d.obj->execute(*d.ctx, d.series);
     d.next = d.interval;
   }
 
@@ -334,7 +339,7 @@ Summary Simulation::run(const fs::path& run_dir) {
       for (auto& d : I.diags) {
         bool due = d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * I.dt;
         if (due) {
-          d.obj->execute(dctx, d.series);
+          d.obj->execute(*d.ctx, d.series);
           if (d.every == 0)
             while (d.next <= w.time + 0.5 * I.dt) d.next += d.interval;
         }
@@ -349,8 +354,12 @@ Summary Simulation::run(const fs::path& run_dir) {
                    w.time, F.duration, 100.0 * static_cast<double>(k + 1) / static_cast<double>(steps),
                    rate, rate * nfree, hms(static_cast<double>(steps - k - 1) / rate));
           for (auto& d : I.diags) {
-            d.series.flush();
-            d.obj->write(dctx);
+            d.series.flush();  // a failing CSV stops the run (outputs up to then kept)
+            try {
+              d.obj->write(*d.ctx);
+            } catch (const std::exception& e) {  // retried at the end; the run goes on
+              log.warn("[diagnostic.{}] write failed: {}", d.name, e.what());
+            }
           }
           t_last = now;
           last_step = w.step;
@@ -363,15 +372,20 @@ Summary Simulation::run(const fs::path& run_dir) {
   }
   const double run_wall = std::chrono::duration<double>(Clock::now() - t_start).count();
 
-  for (auto& d : I.diags) {
+  // A failing diagnostic must not lose the others' outputs, nor its own summary keys.
+  auto guarded = [&](const std::string& name, const char* what, const std::function<void()>& f) {
     try {
-      d.obj->write(dctx);
-      d.obj->end(dctx, summary);
-    } catch (const std::exception& e) {  // a failing diagnostic must not lose the others' outputs
-      log.error("[diagnostic.{}] {}", d.name, e.what());
-      if (status == "completed") status = std::string("diagnostic ") + d.name + " failed: " + e.what();
+      f();
+    } catch (const std::exception& e) {
+      log.error("[diagnostic.{}] {} failed: {}", name, what, e.what());
+      if (status == "completed") status = "diagnostic " + name + " " + what + " failed: " + e.what();
     }
-    d.series.flush();
+  };
+  for (auto& d : I.diags) {
+    if (!d.ctx) continue;
+    guarded(d.name, "write", [&] { d.obj->write(*d.ctx); });
+    guarded(d.name, "end", [&] { d.obj->end(*d.ctx, summary); });
+    guarded(d.name, "csv", [&] { d.series.flush(); });
   }
   if (I.fluid) I.fluid->summarize(summary);
   if (F.drive.omega > 0) {

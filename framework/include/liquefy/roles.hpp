@@ -177,6 +177,9 @@ struct DiagnosticContext {
   double dt = 0;            // solid time step [s]
   double duration = 0;      // run length [s]
   std::filesystem::path run_dir;
+  // The instance: NAME of the section [diagnostic.NAME]. Its CSV is NAME.csv; its summary.json
+  // keys and any further files start with NAME, so two instances of one plugin never collide.
+  std::string name;
 };
 
 // What `liquefy check` knows before anything runs, for a diagnostic's own checks.
@@ -187,6 +190,7 @@ struct DiagnosticCheck {
   double dt = 0;            // solid time step [s]
   double duration = 0;      // run length [s]
   double period = 0;        // shaking period [s] (0: no driver)
+  double interval = 0;      // this diagnostic's sampling interval [s] (every N steps: N dt)
 };
 
 // Life cycle (as OpenFOAM's function objects): check (before the run folder exists), start

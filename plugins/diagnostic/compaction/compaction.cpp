@@ -55,12 +55,12 @@ class Compaction final : public Diagnostic {
 
   void end(const DiagnosticContext& ctx, Summary& s) override {
     const World& w = ctx.world;
-    s.set("compaction.phi0", phi0_);
-    s.set("compaction.phi0_bulk", bulk0_);
-    s.set("compaction.height0_m", h0_);
-    s.set("compaction.phi_final", last_.porosity);
-    s.set("compaction.phi_bulk_final", last_.bulk_porosity);
-    s.set("compaction.height_final_m", last_.height);
+    s.set(ctx.name + ".phi0", phi0_);
+    s.set(ctx.name + ".phi0_bulk", bulk0_);
+    s.set(ctx.name + ".height0_m", h0_);
+    s.set(ctx.name + ".phi_final", last_.porosity);
+    s.set(ctx.name + ".phi_bulk_final", last_.bulk_porosity);
+    s.set(ctx.name + ".height_final_m", last_.height);
     // Means over the last `average_window` seconds: one sample is noisy (surface roughness).
     double sp = 0, sr = 0, sb = 0, sz = 0, minrel = 0;
     std::size_t n = 0;
@@ -71,13 +71,13 @@ class Compaction final : public Diagnostic {
       }
     }
     if (n > 0) {
-      s.set("compaction.phi_end_mean", sp / static_cast<double>(n));
-      s.set("compaction.dphi_rel_end_mean", sr / static_cast<double>(n));
-      s.set("compaction.dphi_bulk_rel_end_mean", sb / static_cast<double>(n));
-      s.set("compaction.coordination_end_mean", sz / static_cast<double>(n));
+      s.set(ctx.name + ".phi_end_mean", sp / static_cast<double>(n));
+      s.set(ctx.name + ".dphi_rel_end_mean", sr / static_cast<double>(n));
+      s.set(ctx.name + ".dphi_bulk_rel_end_mean", sb / static_cast<double>(n));
+      s.set(ctx.name + ".coordination_end_mean", sz / static_cast<double>(n));
     }
-    s.set("compaction.dphi_rel_min", minrel);
-    s.set("compaction.samples", static_cast<long long>(samples_.size()));
+    s.set(ctx.name + ".dphi_rel_min", minrel);
+    s.set(ctx.name + ".samples", static_cast<long long>(samples_.size()));
   }
 
  private:

@@ -11,6 +11,7 @@
 // summary.json: the layer's values at the start, at the end and the peak floating fraction.
 // Parameters: spacing [m], force_threshold [1].
 #include <cmath>
+#include <sstream>
 
 #include "liquefy/measure.hpp"
 #include "liquefy/output.hpp"
@@ -29,9 +30,11 @@ class Contacts final : public Diagnostic {
     const LayerMeasure m = measure_layer(w, 0.02);
     const double d = m.mean_diameter;
     dy_ = spacing_ > 0 ? spacing_ : 2 * d;
-    if (dy_ < 0.5 * d)
-      params_.fail("spacing", "spacing " + std::to_string(dy_) + " m is below half a mean grain diameter (" +
-                                  std::to_string(d) + " m)");
+    if (dy_ < 0.5 * d) {
+      std::ostringstream msg;
+      msg << "spacing " << dy_ << " m is below half a mean grain diameter (" << d << " m)";
+      params_.fail("spacing", msg.str());
+    }
     rows_ = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil((m.height + d) / dy_)));
     double mass = 0, rho_s = 0;
     std::size_t nf = 0;
@@ -90,16 +93,16 @@ class Contacts final : public Diagnostic {
     last_ = l;
   }
 
-  void end(const DiagnosticContext&, Summary& s) override {
-    s.set("contacts.load_threshold_n", f_min_);
-    s.set("contacts.start.coordination", first_.z);
-    s.set("contacts.start.coordination_loaded", first_.zl);
-    s.set("contacts.start.floating_fraction", first_.floating);
-    s.set("contacts.end.coordination", last_.z);
-    s.set("contacts.end.coordination_loaded", last_.zl);
-    s.set("contacts.end.floating_fraction", last_.floating);
-    s.set("contacts.peak.floating_fraction", peak_.floating);
-    s.set("contacts.peak.time_s", peak_.t);
+  void end(const DiagnosticContext& c, Summary& s) override {
+    s.set(c.name + ".load_threshold_n", f_min_);
+    s.set(c.name + ".start.coordination", first_.z);
+    s.set(c.name + ".start.coordination_loaded", first_.zl);
+    s.set(c.name + ".start.floating_fraction", first_.floating);
+    s.set(c.name + ".end.coordination", last_.z);
+    s.set(c.name + ".end.coordination_loaded", last_.zl);
+    s.set(c.name + ".end.floating_fraction", last_.floating);
+    s.set(c.name + ".peak.floating_fraction", peak_.floating);
+    s.set(c.name + ".peak.time_s", peak_.t);
   }
 
  private:

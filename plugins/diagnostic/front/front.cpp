@@ -5,8 +5,8 @@
 // liquefy/profiles.hpp, in particular the gradient ratio
 //   ratio(y) = -dP'/dy / grad sigma0,   grad sigma0 = (1 - phi0)(rho_s - rho_f) g  (Eq. 6),
 // ~1 in the pressurised, compacting zone above the front and ~0 in the drained, compacted layer
-// below it. Front height (noise-robust): the total thickness of the rows whose window-mean
-// ratio is below `threshold` (1/2) — a count, not a first crossing, so one noisy row moves it by
+// below it. Front height (noise-robust): the total thickness of the rows below the initial
+// surface (or the level, if lower) whose window-mean ratio is below `threshold` (1/2) — a count, not a first crossing, so one noisy row moves it by
 // one row at most. Two independent estimates cross-check it, over the rows below the initial
 // surface: the thickness of the rows not settling (window-mean u_sy above -threshold u_sy0,
 // Eq. 22) and of the rows still shaken (u_sx amplitude sqrt(2) rms above threshold A omega).
@@ -44,14 +44,14 @@ struct Fit {
 };
 Fit line_fit(const std::vector<double>& x, const std::vector<double>& y) {
   Fit f;
-  f.n = x.size();
-  if (f.n < 3) return f;
+  if (x.size() < 3) return f;
   double sx = 0, sy = 0, sxx = 0, sxy = 0;
-  for (std::size_t i = 0; i < f.n; ++i) {
+  for (std::size_t i = 0; i < x.size(); ++i) {
     sx += x[i]; sy += y[i]; sxx += x[i] * x[i]; sxy += x[i] * y[i];
   }
-  const double n = static_cast<double>(f.n), d = n * sxx - sx * sx;
+  const double n = static_cast<double>(x.size()), d = n * sxx - sx * sx;
   if (d == 0) return f;
+  f.n = x.size();  // samples of a fit that exists (0: none)
   f.slope = (n * sxy - sx * sy) / d;
   f.intercept = (sy - f.slope * sx) / n;
   return f;
@@ -63,8 +63,9 @@ class Front final : public Diagnostic {
       : params_(p), window_(p.real("window")), threshold_(p.real("threshold")),
         phi_c_(p.real("phi_c")), fit_from_(p.real("fit_from")), fit_to_(p.real("fit_to")),
         column_(p.real("column_width")), profile_times_(p.real_list("profile_times")) {
-    p.require(fit_to_ > fit_from_, "fit_to", "must exceed fit_from");
-    for (double t : profile_times_) p.require(t >= 0, "profile_times", "times must be >= 0 s");
+    p.require(fit_to_ > fit_from_, "fit_to", "must exceed fit_from = " + format_value(fit_from_));
+    for (double t : profile_times_)
+      p.require(t >= 0 && std::isfinite(t), "profile_times", "times must be finite and >= 0 s");
   }
 
   void check(const DiagnosticCheck& c) const override {
@@ -82,6 +83,7 @@ class Front final : public Diagnostic {
       throw Error("[" + params_.section() + "] front needs a fluid model with a pressure grid");
     ref_ = layer_reference(c.world, c.fluid, column_);
     level_ = g->level();
+    top_ = std::min(level_, ref_.height);
     dy_ = g->dy();
     wall_speed_ = c.drive.amplitude * c.drive.omega;
     const double w = window_ > 0 ? window_ : 2 * M_PI / c.drive.omega;
@@ -96,25 +98,29 @@ class Front final : public Diagnostic {
     const RowProfiles& m = avg_.mean();
     const std::size_t ny = m.rows();
     double below = 0, mean = 0, still_usy = 0, still_usx = 0;
+    std::size_t in_layer = 0;
     for (std::size_t k = 0; k < ny; ++k) {
-      mean += m.grad_ratio[k] / static_cast<double>(ny);
+      if (m.y[k] >= top_) continue;  // rows above the initial surface hold no pressure gradient
+      ++in_layer;
+      mean += m.grad_ratio[k];
       if (m.grad_ratio[k] < threshold_) below += dy_;
       if (m.y[k] < ref_.height - d_mean_) {  // rows that hold grains throughout
         if (m.usy[k] > -threshold_ * ref_.u_sy0) still_usy += dy_;
         if (std::sqrt(2.0) * avg_.usx_rms()[k] > threshold_ * wall_speed_) still_usx += dy_;
       }
     }
-    const double y_front = std::min(below, level_);
+    mean /= static_cast<double>(std::max<std::size_t>(1, in_layer));
+    const double y_front = std::min(below, top_);
     const double y_usx = wall_speed_ > 0 ? still_usx : kNaN;
     const LayerMeasure lm = measure_layer(c.world, column_);
-    out.row(c.world.time, {avg_.t_mid(), y_front, level_ - y_front, mean, lm.porosity, still_usy, y_usx});
+    out.row(c.world.time, {avg_.t_mid(), y_front, top_ - y_front, mean, lm.porosity, still_usy, y_usx});
     samples_.push_back({avg_.t_mid(), y_front, lm.porosity, still_usy, y_usx});
     p_rows_.push_back(m.p);
     ratio_rows_.push_back(m.grad_ratio);
     y_rows_ = m.y;
   }
 
-  void end(const DiagnosticContext&, Summary& s) override {
+  void end(const DiagnosticContext& c, Summary& s) override {
     // ---- front fit (Eq. 26) ----
     std::size_t k_min = 0;
     for (std::size_t k = 0; k < samples_.size(); ++k)
@@ -124,11 +130,11 @@ class Front final : public Diagnostic {
       for (std::size_t k = k_min; k < samples_.size(); ++k) {
         const double v = samples_[k].*field;
         if (!std::isfinite(v)) continue;
-        if (v > fit_from_ * level_ && v < fit_to_ * level_) {
+        if (v > fit_from_ * top_ && v < fit_to_ * top_) {
           t.push_back(samples_[k].t);
           y.push_back(v);
         }
-        if (t_cross && *t_cross < 0 && !t.empty() && v >= fit_to_ * level_) *t_cross = samples_[k].t;
+        if (t_cross && *t_cross < 0 && !t.empty() && v >= fit_to_ * top_) *t_cross = samples_[k].t;
       }
       return std::make_pair(line_fit(t, y), t);
     };
@@ -147,37 +153,38 @@ class Front final : public Diagnostic {
     const double usy = ref_.u_sy0, phi0 = ref_.phi0;
     const double phi_end = samples_.empty() ? phi0 : samples_.back().phi;
     const double u25 = phi0 > phi_end ? (1 - phi0) / (phi0 - phi_end) * usy : kNaN;
-    s.set("front.phi0", phi0);
-    s.set("front.height0_m", ref_.height);
-    s.set("front.level_m", level_);
-    s.set("front.grad_sigma0_pa_per_m", ref_.grad_sigma0);
-    s.set("front.kappa0_m2", ref_.kappa0);
-    s.set("front.windows", static_cast<long long>(samples_.size()));
-    s.set("front.predicted.u_sy_m_per_s", usy);
-    s.set("front.predicted.compaction_rate_per_s", -usy * (1 - phi0) / ref_.height);  // Eq. 21
-    s.set("front.predicted.u_front_paper_phi_m_per_s", (1 - 0.434) / (0.434 - 0.429) * usy);
-    s.set("front.predicted.u_front_phi_c_option_m_per_s",
+    s.set(c.name + ".phi0", phi0);
+    s.set(c.name + ".height0_m", ref_.height);
+    s.set(c.name + ".level_m", level_);
+    s.set(c.name + ".top_m", top_);
+    s.set(c.name + ".grad_sigma0_pa_per_m", ref_.grad_sigma0);
+    s.set(c.name + ".kappa0_m2", ref_.kappa0);
+    s.set(c.name + ".windows", static_cast<long long>(samples_.size()));
+    s.set(c.name + ".predicted.u_sy_m_per_s", usy);
+    s.set(c.name + ".predicted.compaction_rate_per_s", -usy * (1 - phi0) / ref_.height);  // Eq. 21
+    s.set(c.name + ".predicted.u_front_paper_phi_m_per_s", (1 - 0.434) / (0.434 - 0.429) * usy);
+    s.set(c.name + ".predicted.u_front_phi_c_option_m_per_s",
           phi0 > phi_c_ ? (1 - phi0) / (phi0 - phi_c_) * usy : kNaN);
-    s.set("front.predicted.u_front_measured_phi_m_per_s", u25);
-    s.set("front.measured.u_front_m_per_s", ff.slope);
-    s.set("front.measured.y0_m", ff.intercept);
-    s.set("front.measured.y0_below_surface_m", ff.intercept - ref_.height);  // the paper's y0 (< 0)
-    s.set("front.measured.fit_samples", static_cast<long long>(ff.n));
-    s.set("front.measured.compaction_rate_per_s", fc.slope);
-    s.set("front.measured.phi_end", phi_end);
-    s.set("front.measured.crossing_time_s", t_cross);
-    s.set("front.cross_check.u_front_from_usy_m_per_s", fu.slope);
-    s.set("front.cross_check.u_front_from_usx_m_per_s", fx.slope);
-    s.set("front.cross_check.fit_samples_usy", static_cast<long long>(fu.n));
-    s.set("front.cross_check.fit_samples_usx", static_cast<long long>(fx.n));
+    s.set(c.name + ".predicted.u_front_measured_phi_m_per_s", u25);
+    s.set(c.name + ".measured.u_front_m_per_s", ff.slope);
+    s.set(c.name + ".measured.y0_m", ff.intercept);
+    s.set(c.name + ".measured.y0_below_surface_m", ff.intercept - ref_.height);  // the paper's y0 (< 0)
+    s.set(c.name + ".measured.fit_samples", static_cast<long long>(ff.n));
+    s.set(c.name + ".measured.compaction_rate_per_s", fc.slope);
+    s.set(c.name + ".measured.phi_end", phi_end);
+    s.set(c.name + ".measured.crossing_time_s", t_cross);
+    s.set(c.name + ".cross_check.u_front_from_usy_m_per_s", fu.slope);
+    s.set(c.name + ".cross_check.u_front_from_usx_m_per_s", fx.slope);
+    s.set(c.name + ".cross_check.fit_samples_usy", static_cast<long long>(fu.n));
+    s.set(c.name + ".cross_check.fit_samples_usx", static_cast<long long>(fx.n));
     double mad_u = 0, mad_x = 0;
     std::size_t nu = 0, nx = 0;
     for (const auto& q : samples_) {
       if (std::isfinite(q.y_usy)) { mad_u += std::abs(q.y_usy - q.y); ++nu; }
       if (std::isfinite(q.y_usx)) { mad_x += std::abs(q.y_usx - q.y); ++nx; }
     }
-    s.set("front.cross_check.mean_abs_diff_usy_m", nu ? mad_u / static_cast<double>(nu) : kNaN);
-    s.set("front.cross_check.mean_abs_diff_usx_m", nx ? mad_x / static_cast<double>(nx) : kNaN);
+    s.set(c.name + ".cross_check.mean_abs_diff_usy_m", nu ? mad_u / static_cast<double>(nu) : kNaN);
+    s.set(c.name + ".cross_check.mean_abs_diff_usx_m", nx ? mad_x / static_cast<double>(nx) : kNaN);
 
     // ---- pressurisation episodes per row (Fig. 9 arrows) ----
     std::vector<double> ey, es, ee, ep, ep25;
@@ -196,9 +203,9 @@ class Front final : public Diagnostic {
       for (std::size_t n = ks; n < samples_.size() && !pressurised; ++n)
         pressurised = ratio_rows_[n][k] >= threshold_;
       if (pressurised && ratio_rows_.back()[k] < threshold_) {
-        std::size_t n = samples_.size();
-        while (n > ks + 1 && ratio_rows_[n - 1][k] < threshold_) --n;  // first of the final run
-        if (n > ks) end = samples_[n - 1].t;
+        std::size_t last = samples_.size() - 1;  // the last window at or above the threshold
+        while (ratio_rows_[last][k] < threshold_) --last;
+        end = samples_[last + 1].t;  // the first window of the final run below it
       }
       ey.push_back(y);
       es.push_back(start);
@@ -206,39 +213,45 @@ class Front final : public Diagnostic {
       ep.push_back(ff.slope > 0 ? (y - ff.intercept) / ff.slope : kNaN);
       ep25.push_back(u25 > 0 ? (y - ff.intercept) / u25 : kNaN);
     }
-    s.set("front.episodes.y_m", ey);
-    s.set("front.episodes.start_s", es);
-    s.set("front.episodes.end_s", ee);
-    s.set("front.episodes.model_end_fit_s", ep);
-    s.set("front.episodes.model_end_eq25_s", ep25);
+    s.set(c.name + ".episodes.y_m", ey);
+    s.set(c.name + ".episodes.start_s", es);
+    s.set(c.name + ".episodes.end_s", ee);
+    s.set(c.name + ".episodes.model_end_fit_s", ep);
+    s.set(c.name + ".episodes.model_end_eq25_s", ep25);
 
     // ---- P'(y) at requested times beside Eq. 27 (Fig. 11) ----
     std::vector<double> times, sig;
     for (double y : y_rows_) sig.push_back(ref_.sigma0(y));
-    s.set("front.profiles.y_m", y_rows_);
-    s.set("front.profiles.sigma0_pa", sig);
+    s.set(c.name + ".profiles.y_m", y_rows_);
+    s.set(c.name + ".profiles.sigma0_pa", sig);
     int idx = 0;
+    std::vector<double> skipped;
     for (double t : profile_times_) {
-      if (samples_.empty() || t > samples_.back().t + 0.5 * avg_window()) continue;
+      if (samples_.empty() || t > samples_.back().t + 0.5 * avg_window()) {
+        skipped.push_back(t);  // past the run's last window
+        continue;
+      }
       std::size_t best = 0;
       for (std::size_t n = 0; n < samples_.size(); ++n)
         if (std::abs(samples_[n].t - t) < std::abs(samples_[best].t - t)) best = n;
+      const double tw = samples_[best].t;  // the measured profile's time: the model's too
       auto model = [&](double u) {
         std::vector<double> p;
-        const double yf = std::clamp(ff.intercept + u * t, 0.0, ref_.height);
+        const double yf = std::clamp(ff.intercept + u * tw, 0.0, ref_.height);
         for (double y : y_rows_) p.push_back(ref_.sigma0(std::max(y, yf)));
         return p;
       };
-      const std::string key = "front.profiles.t" + std::to_string(idx++);
+      const std::string key = c.name + ".profiles.t" + std::to_string(idx++);
       s.set(key + ".time_s", t);
-      s.set(key + ".window_centre_s", samples_[best].t);
+      s.set(key + ".window_centre_s", tw);
       s.set(key + ".measured_pa", p_rows_[best]);
       s.set(key + ".model_fit_pa", std::isfinite(ff.slope) ? model(ff.slope) : std::vector<double>{});
       s.set(key + ".model_eq25_pa", std::isfinite(u25) && std::isfinite(ff.intercept) ? model(u25)
                                                                                        : std::vector<double>{});
       times.push_back(t);
     }
-    s.set("front.profiles.times_s", times);
+    s.set(c.name + ".profiles.times_s", times);
+    s.set(c.name + ".profiles.skipped_times_s", skipped);
   }
 
  private:
@@ -252,7 +265,7 @@ class Front final : public Diagnostic {
   std::vector<double> profile_times_;
   LayerReference ref_;
   WindowedProfiles avg_;
-  double level_ = 0, dy_ = 0, wall_speed_ = 0, d_mean_ = 0;
+  double level_ = 0, top_ = 0, dy_ = 0, wall_speed_ = 0, d_mean_ = 0;
   std::vector<Sample> samples_;
   std::vector<std::vector<double>> p_rows_, ratio_rows_;
   std::vector<double> y_rows_;

@@ -45,7 +45,7 @@ class Probes final : public Diagnostic {
     check_depths(g->level());
     ref_ = layer_reference(c.world, c.fluid, column_);
     period_ = c.drive.omega > 0 ? 2 * M_PI / c.drive.omega : 0.0;
-    file_smoothed_ = c.run_dir / "probes_smoothed.csv";
+    file_smoothed_ = c.run_dir / (c.name + "_smoothed.csv");
     std::vector<std::string> cols;
     for (double d : depths_) {
       std::ostringstream n;
@@ -104,16 +104,16 @@ class Probes final : public Diagnostic {
       o << '\n';
     }
     o.flush();
-    if (!o) throw Error("[diagnostic] probes: cannot write " + file_smoothed_.string());
+    if (!o) throw Error("[" + params_.section() + "] cannot write " + file_smoothed_.string());
   }
 
   void end(const DiagnosticContext& c, Summary& s) override {
     const FluidGrid* g = c.fluid->grid();
     std::vector<double> sigma;
     for (double d : depths_) sigma.push_back(ref_.sigma0(g->level() - d));
-    s.set("probes.depths_m", depths_);
-    s.set("probes.sigma0_pa", sigma);
-    s.set("probes.smooth_window_s", static_cast<double>(smooth_) * period_);
+    s.set(c.name + ".depths_m", depths_);
+    s.set(c.name + ".sigma0_pa", sigma);
+    s.set(c.name + ".smooth_window_s", static_cast<double>(smooth_) * period_);
   }
 
  private:

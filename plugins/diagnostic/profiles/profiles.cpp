@@ -9,6 +9,7 @@
 // Parameters: cycles, window [s], spacing [m], column_width [m].
 #include <cmath>
 #include <optional>
+#include <sstream>
 
 #include "liquefy/error.hpp"
 #include "liquefy/measure.hpp"
@@ -28,6 +29,15 @@ class Profiles final : public Diagnostic {
   void check(const DiagnosticCheck& c) const override {
     if (window_ == 0 && cycles_ > 0 && c.period <= 0)
       params_.fail("cycles", "averaging over shaking cycles needs a [driver] (or give window in seconds)");
+    if (window_ > 0 && window_ < c.interval) {
+      std::ostringstream m;
+      m << "the averaging window is shorter than the sampling interval " << c.interval
+        << " s: each window would hold one sample (set window = 0 for instantaneous profiles)";
+      params_.fail("window", m.str());
+    }
+    if (c.fluid_grid && !params_.is_default("spacing"))
+      params_.fail("spacing", "the fluid model has a grid and the profiles use its rows; spacing "
+                              "applies only without one (remove the key)");
   }
 
   void start(const DiagnosticContext& c, TimeSeries& out) override {
@@ -41,10 +51,12 @@ class Profiles final : public Diagnostic {
       const double d = m.mean_diameter;
       const double level = std::max(c.fluid ? c.fluid->level() : 0.0, m.height + 2 * d);
       const double spacing = spacing_ > 0 ? spacing_ : 2 * d;
-      if (spacing < d)
-        params_.fail("spacing", "spacing " + std::to_string(spacing) +
-                                    " m is below a mean grain diameter (" + std::to_string(d) +
-                                    " m): rows would hold no grains");
+      if (spacing < d) {
+        std::ostringstream msg;
+        msg << "spacing " << spacing << " m is below a mean grain diameter (" << d
+          << " m): rows would hold no grains";
+        params_.fail("spacing", msg.str());
+      }
       own_.emplace(w.width, level, spacing, d);
     }
     out.columns({"y", "usx", "usy", "phi", "P", "grad_ratio", "usx_rms"});
@@ -68,11 +80,11 @@ class Profiles final : public Diagnostic {
     ++outputs_;
   }
 
-  void end(const DiagnosticContext&, Summary& s) override {
-    s.set("profiles.outputs", static_cast<long long>(outputs_));
-    s.set("profiles.grad_sigma0_pa_per_m", ref_.grad_sigma0);
-    s.set("profiles.u_sy0_m_per_s", ref_.u_sy0);
-    s.set("profiles.height0_m", ref_.height);
+  void end(const DiagnosticContext& c, Summary& s) override {
+    s.set(c.name + ".outputs", static_cast<long long>(outputs_));
+    s.set(c.name + ".grad_sigma0_pa_per_m", ref_.grad_sigma0);
+    s.set(c.name + ".u_sy0_m_per_s", ref_.u_sy0);
+    s.set(c.name + ".height0_m", ref_.height);
   }
 
  private:

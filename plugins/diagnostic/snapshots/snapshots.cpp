@@ -12,6 +12,7 @@
 // Scale Factor 2 (the glyph's unit sphere has diameter 1).
 // Parameters: folder, grains, fluid_grid, precision.
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
@@ -36,8 +37,19 @@ class Snapshots final : public Diagnostic {
   }
 
   void check(const DiagnosticCheck& c) const override {
+    if (!grains_ && !grid_) params_.fail("grains", "grains = false and fluid_grid = false: nothing to write");
     if (grid_ && !grains_ && !c.fluid_grid)
       params_.fail("fluid_grid", "the fluid model has no grid and grains = false: nothing to write");
+    // An absolute folder is checked now, before any preparation runs (a relative one lives in
+    // the run folder, which the framework checks): its nearest existing ancestor must be a
+    // writable directory.
+    fs::path f(folder_);
+    if (!f.is_absolute()) return;
+    std::error_code ec;
+    while (!f.empty() && !fs::exists(f, ec) && f != f.root_path()) f = f.parent_path();
+    if (!fs::is_directory(f, ec) || ::access(f.c_str(), W_OK) != 0)
+      params_.fail("folder", "cannot write snapshots under " + f.string() +
+                                 (fs::is_directory(f, ec) ? " (not writable)" : " (not a directory)"));
   }
 
   void start(const DiagnosticContext& c, TimeSeries& out) override {
@@ -79,11 +91,13 @@ class Snapshots final : public Diagnostic {
     ++count_;
   }
 
-  void end(const DiagnosticContext&, Summary& s) override {
-    s.set("snapshots.count", static_cast<long long>(count_));
-    s.set("snapshots.folder", dir_.string());
-    if (grains_) s.set("snapshots.grains_pvd", (dir_ / "grains.pvd").string());
-    if (grid_) s.set("snapshots.grid_pvd", (dir_ / "grid.pvd").string());
+  void end(const DiagnosticContext& c, Summary& s) override {
+    s.set(c.name + ".count", static_cast<long long>(count_));
+    // paths as the scenario gave them: relative to the run folder unless absolute
+    const fs::path f(folder_);
+    s.set(c.name + ".folder", f.string());
+    if (grains_) s.set(c.name + ".grains_pvd", (f / "grains.pvd").string());
+    if (grid_) s.set(c.name + ".grid_pvd", (f / "grid.pvd").string());
   }
 
  private:
@@ -94,13 +108,13 @@ class Snapshots final : public Diagnostic {
 
   std::ofstream open(const fs::path& f) const {
     std::ofstream o(f);
-    if (!o) throw Error("[diagnostic] snapshots: cannot write " + f.string());
+    if (!o) throw Error("[" + params_.section() + "] cannot write " + f.string());
     o.precision(precision_);
     return o;
   }
-  static void finish(std::ofstream& o, const fs::path& f) {
+  void finish(std::ofstream& o, const fs::path& f) const {
     o.flush();
-    if (!o) throw Error("[diagnostic] snapshots: write failed for " + f.string() + " (disk full?)");
+    if (!o) throw Error("[" + params_.section() + "] write failed for " + f.string() + " (disk full?)");
   }
 
   template <class F>
