@@ -40,6 +40,8 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 struct Fit {
   double slope = kNaN, intercept = kNaN;
+  double slope_se = kNaN;  // standard error of the slope from the residuals (independent-error
+                           // estimate: a staircase front's residuals are correlated, so a floor)
   std::size_t n = 0;
 };
 Fit line_fit(const std::vector<double>& x, const std::vector<double>& y) {
@@ -54,6 +56,12 @@ Fit line_fit(const std::vector<double>& x, const std::vector<double>& y) {
   f.n = x.size();  // samples of a fit that exists (0: none)
   f.slope = (n * sxy - sx * sy) / d;
   f.intercept = (sy - f.slope * sx) / n;
+  double ss = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const double r = y[i] - (f.intercept + f.slope * x[i]);
+    ss += r * r;
+  }
+  f.slope_se = std::sqrt(ss / (n - 2) / (sxx - sx * sx / n));
   return f;
 }
 
@@ -167,6 +175,7 @@ class Front final : public Diagnostic {
           phi0 > phi_c_ ? (1 - phi0) / (phi0 - phi_c_) * usy : kNaN);
     s.set(c.name + ".predicted.u_front_measured_phi_m_per_s", u25);
     s.set(c.name + ".measured.u_front_m_per_s", ff.slope);
+    s.set(c.name + ".measured.u_front_se_m_per_s", ff.slope_se);
     s.set(c.name + ".measured.y0_m", ff.intercept);
     s.set(c.name + ".measured.y0_below_surface_m", ff.intercept - ref_.height);  // the paper's y0 (< 0)
     s.set(c.name + ".measured.fit_samples", static_cast<long long>(ff.n));
