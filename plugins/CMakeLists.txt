@@ -14,5 +14,5 @@ liquefy_add_plugin(NAME drained SOURCES fluid/drained/drained.cpp LIBS liquefy_f
 liquefy_add_plugin(NAME probes SOURCES diagnostic/probes/probes.cpp LIBS liquefy_fluid)
 liquefy_add_plugin(NAME front SOURCES diagnostic/front/front.cpp LIBS liquefy_fluid)
 liquefy_add_plugin(NAME profiles SOURCES diagnostic/profiles/profiles.cpp LIBS liquefy_fluid)
-liquefy_add_plugin(NAME contacts SOURCES diagnostic/contacts/contacts.cpp)
+liquefy_add_plugin(NAME contacts SOURCES diagnostic/contacts/contacts.cpp LIBS liquefy_fluid)
 liquefy_add_plugin(NAME snapshots SOURCES diagnostic/snapshots/snapshots.cpp LIBS liquefy_fluid)

@@ -285,6 +285,46 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
     if (std::abs(g.yc(k) - yf6) > g.dy()) CHECK(a[k] == Approx(b[k]).margin(0.01 * gs * H));
 }
 
+TEST_CASE("probes: values at depth, and a centred running mean written in pieces", "[diagnostic][probes]") {
+  // P' = G (H - y) (1 + t): the probes read G d (1 + t) at depth d (linear between row centres,
+  // exact for a linear field); the centred mean over two periods of a linear signal is the
+  // signal itself away from the ends. write() is called part way, as at progress lines: the
+  // smoothed file must hold each sample once. Tolerance: round-off of the running sums.
+  Rig rig("probes");
+  rig.drive.omega = 2 * M_PI * 12;
+  auto probes = make<Diagnostic>("probes", {{"depths", "0.05,0.15"}, {"smooth_cycles", "2"}});
+  TimeSeries out(rig.dir + "/probes.csv");
+  const auto c = rig.ctx("probes");
+  probes->start(c, out);
+  const FluidGrid& g = rig.fluid.g_;
+  const double G = 5000, H = g.level();
+  for (int k = 0; k <= 1000; ++k) {
+    rig.w.time = 1e-3 * k;
+    for (std::size_t iy = 0; iy < g.ny(); ++iy)
+      for (std::size_t ix = 0; ix < g.nx(); ++ix)
+        rig.fluid.p_[g.index(ix, iy)] = G * (H - g.yc(iy)) * (1 + rig.w.time);
+    probes->execute(c, out);
+    if (k == 400 || k == 401) probes->write(c);
+  }
+  probes->write(c);
+  Summary s;
+  probes->end(c, s);
+  out.flush();
+  const Csv raw = read_csv(rig.dir + "/probes.csv"), sm = read_csv(rig.dir + "/probes_smoothed.csv");
+  REQUIRE(raw.rows.size() == 1001);
+  REQUIRE(sm.rows.size() == 1001);
+  for (std::size_t k = 0; k < raw.rows.size(); k += 50) {
+    const double t = raw.rows[k][0];
+    CHECK(sm.rows[k][0] == t);
+    CHECK(raw.rows[k][raw.col("P_depth_0.05")] == Approx(G * 0.05 * (1 + t)).epsilon(1e-9));
+    CHECK(raw.rows[k][raw.col("P_depth_0.15")] == Approx(G * 0.15 * (1 + t)).epsilon(1e-9));
+    CHECK(raw.rows[k][raw.col("dPdy_depth_0.15")] == Approx(-G * (1 + t)).epsilon(1e-9));
+    if (t > 0.1 && t < 0.9)
+      CHECK(sm.rows[k][sm.col("P_depth_0.15")] == Approx(G * 0.15 * (1 + t)).epsilon(1e-9));
+  }
+  CHECK(s.get_vector("probes.sigma0_pa")->size() == 2);
+}
+
 TEST_CASE("snapshots: VTK PolyData, ImageData and .pvd series read back", "[diagnostic][snapshots][cli]") {
   // A short DPP run of the small layer with snapshots every 1 ms; the files are parsed back by
   // a minimal XML reader: the piece sizes, every array with the right name, component count and

@@ -16,6 +16,7 @@
 #include "liquefy/measure.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/plugin.hpp"
+#include "liquefy/profiles.hpp"
 
 namespace liquefy {
 namespace {
@@ -36,17 +37,16 @@ class Contacts final : public Diagnostic {
       params_.fail("spacing", msg.str());
     }
     rows_ = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil((m.height + d) / dy_)));
-    double mass = 0, rho_s = 0;
+    double mass = 0;
     std::size_t nf = 0;
     for (std::size_t i = 0; i < w.size(); ++i)
       if (w.kind[i] == GrainKind::Free) {
         mass += w.m[i];
-        rho_s = w.m[i] / sphere_volume(w.r[i]);
         ++nf;
       }
-    const double rho_f = c.fluid ? c.fluid->fluid_density() : 0.0;
+    const LayerReference ref = layer_reference(w, c.fluid, 0.02);
     f_min_ = threshold_ * (nf ? mass / static_cast<double>(nf) : 0.0) * std::abs(w.gravity) *
-             (rho_s > 0 ? 1 - rho_f / rho_s : 1.0);
+             (ref.rho_s > 0 ? 1 - ref.rho_f / ref.rho_s : 1.0);
     out.columns({"y", "grains", "coordination", "coordination_loaded", "floating_fraction"});
   }
 

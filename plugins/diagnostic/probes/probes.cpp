@@ -63,6 +63,13 @@ class Probes final : public Diagnostic {
       cols.push_back(n.str());
     }
     names_ = cols;
+    sum_.assign(cols.size(), 0.0);
+    smooth_out_.open(file_smoothed_);
+    smooth_out_.precision(10);
+    smooth_out_ << "t";
+    for (const auto& n : names_) smooth_out_ << ',' << n;
+    smooth_out_ << '\n';
+    if (!smooth_out_) throw Error("[" + params_.section() + "] cannot write " + file_smoothed_.string());
     out.columns(cols);
   }
 
@@ -78,45 +85,45 @@ class Probes final : public Diagnostic {
     rows_.push_back(std::move(v));
   }
 
-  // The smoothed series, rewritten whole at every write (progress lines, end of run): a run
-  // stopped part way keeps it up to then.
-  void write(const DiagnosticContext&) override {
-    std::ofstream o(file_smoothed_);
-    o.precision(10);
-    o << "t";
-    for (const auto& n : names_) o << ',' << n;
-    o << '\n';
-    // centred running mean over smooth_cycles periods (two pointers over the samples)
-    const double half = 0.5 * static_cast<double>(smooth_) * period_;
-    std::vector<double> sum(names_.size(), 0.0);
-    std::size_t lo = 0, hi = 0;
-    for (std::size_t k = 0; k < t_.size(); ++k) {
-      while (hi < t_.size() && t_[hi] <= t_[k] + half + 1e-12) {
-        for (std::size_t j = 0; j < sum.size(); ++j) sum[j] += rows_[hi][j];
-        ++hi;
-      }
-      while (t_[lo] < t_[k] - half - 1e-12) {
-        for (std::size_t j = 0; j < sum.size(); ++j) sum[j] -= rows_[lo][j];
-        ++lo;
-      }
-      o << t_[k];
-      for (double v : sum) o << ',' << v / static_cast<double>(hi - lo);
-      o << '\n';
-    }
-    o.flush();
-    if (!o) throw Error("[" + params_.section() + "] cannot write " + file_smoothed_.string());
-  }
+  // The smoothed series is appended as far as its windows are complete at every write
+  // (progress lines), and to the end at the end of the run: a run stopped part way keeps it.
+  void write(const DiagnosticContext&) override { emit(false); }
 
   void end(const DiagnosticContext& c, Summary& s) override {
     const FluidGrid* g = c.fluid->grid();
     std::vector<double> sigma;
     for (double d : depths_) sigma.push_back(ref_.sigma0(g->level() - d));
+    emit(true);
     s.set(c.name + ".depths_m", depths_);
     s.set(c.name + ".sigma0_pa", sigma);
     s.set(c.name + ".smooth_window_s", static_cast<double>(smooth_) * period_);
   }
 
  private:
+  // Centred running mean over smooth_cycles periods: two pointers over the samples, the sums
+  // carried between calls.
+  void emit(bool all) {
+    const double half = 0.5 * static_cast<double>(smooth_) * period_;
+    const double t_last = t_.empty() ? 0.0 : t_.back();
+    while (emitted_ < t_.size() && (all || t_[emitted_] + half + 1e-12 < t_last)) {
+      const double tk = t_[emitted_];
+      while (hi_ < t_.size() && t_[hi_] <= tk + half + 1e-12) {
+        for (std::size_t j = 0; j < sum_.size(); ++j) sum_[j] += rows_[hi_][j];
+        ++hi_;
+      }
+      while (t_[lo_] < tk - half - 1e-12) {
+        for (std::size_t j = 0; j < sum_.size(); ++j) sum_[j] -= rows_[lo_][j];
+        ++lo_;
+      }
+      smooth_out_ << tk;
+      for (double v : sum_) smooth_out_ << ',' << v / static_cast<double>(hi_ - lo_);
+      smooth_out_ << '\n';
+      ++emitted_;
+    }
+    smooth_out_.flush();
+    if (!smooth_out_) throw Error("[" + params_.section() + "] cannot write " + file_smoothed_.string());
+  }
+
   [[noreturn]] void no_grid() const {
     throw Error("[" + params_.section() +
                 "] probes needs a fluid model with a pressure grid ([fluid] plugin = dpp or drained)");
@@ -138,6 +145,9 @@ class Probes final : public Diagnostic {
   double column_, period_ = 0;
   LayerReference ref_;
   std::filesystem::path file_smoothed_;
+  std::ofstream smooth_out_;
+  std::vector<double> sum_;
+  std::size_t lo_ = 0, hi_ = 0, emitted_ = 0;
   std::vector<std::string> names_;
   std::vector<double> t_;
   std::vector<std::vector<double>> rows_;
