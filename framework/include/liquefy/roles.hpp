@@ -104,12 +104,12 @@ class FluidModel : public Plugin {
   virtual std::string check_report(const FluidCheckInput&) const { return {}; }
   // For diagnostics: P' at cell centres on grid() (empty / null for hpp), and the parameters
   // the theory's predictions need.
-  virtual const std::vector<double>& pressure() const { return pressure_none(); }
+  virtual const std::vector<double>& pressure() const { return empty_field(); }
   virtual const FluidGrid* grid() const { return nullptr; }
   // True when grid() and pressure() serve a field (known before setup, for checks).
   virtual bool has_grid() const { return false; }
   // The permeability at cell centres of grid() [m^2] (empty without a grid).
-  virtual const std::vector<double>& permeability_field() const { return pressure_none(); }
+  virtual const std::vector<double>& permeability_field() const { return empty_field(); }
   virtual double level() const = 0;         // fluid level [m]
   virtual double fluid_density() const = 0;  // [kg/m^3]
   virtual double viscosity() const { return 0; }  // [Pa s] (0: no Darcy flow modelled)
@@ -118,7 +118,7 @@ class FluidModel : public Plugin {
   virtual double permeability_at(double, double) const { return kappa0(); }
 
  protected:
-  static const std::vector<double>& pressure_none() {
+  static const std::vector<double>& empty_field() {
     static const std::vector<double> none;
     return none;
   }
