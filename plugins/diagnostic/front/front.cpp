@@ -148,8 +148,8 @@ class Front final : public Diagnostic {
     };
     double t_cross = -1;
     const auto [ff, tfit] = fit_of(&Sample::y, &t_cross);
-    const auto [fu, tu] = fit_of(&Sample::y_usy, nullptr);
-    const auto [fx, tx] = fit_of(&Sample::y_usx, nullptr);
+    const Fit fu = fit_of(&Sample::y_usy, nullptr).first;
+    const Fit fx = fit_of(&Sample::y_usx, nullptr).first;
     // compaction rate over the front's sweep (the linear phase)
     std::vector<double> tp, ph;
     for (const auto& q : samples_)
