@@ -57,6 +57,7 @@ struct Simulation::Impl {
     double next = 0;
     TimeSeries series;
     std::unique_ptr<DiagnosticContext> ctx;
+    const Params* params = nullptr;  // its section, for error messages
   };
   std::vector<Diag> diags;
 
@@ -126,6 +127,7 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
     diag.obj = I.make<Diagnostic>(*d);
     diag.interval = d->params.real("interval");
     diag.every = d->params.integer("every");
+    diag.params = &d->params;
     I.diags.push_back(std::move(diag));
   }
 
@@ -184,15 +186,13 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
   dc.dt = F.dt;
   dc.duration = F.duration;
   dc.period = F.period;
-  for (const auto* d : s.with_prefix("diagnostic")) {
-    if (d->params.integer("every") == 0 && d->params.real("interval") < F.dt) {
-      std::ostringstream m;
-      m << "output interval " << d->params.real("interval") << " s is shorter than the time step "
-        << F.dt << " s (give an interval >= dt, or every = N steps)";
-      d->params.fail("interval", m.str());
-    }
-  }
   for (auto& d : I.diags) {
+    if (d.every == 0 && d.interval < F.dt) {
+      std::ostringstream m;
+      m << "output interval " << d.interval << " s is shorter than the time step " << F.dt
+        << " s (give an interval >= dt, or every = N steps)";
+      d.params->fail("interval", m.str());
+    }
     dc.interval = d.every > 0 ? static_cast<double>(d.every) * F.dt : d.interval;
     d.obj->check(dc);
   }
