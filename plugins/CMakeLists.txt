@@ -16,3 +16,5 @@ liquefy_add_plugin(NAME front SOURCES diagnostic/front/front.cpp LIBS liquefy_fl
 liquefy_add_plugin(NAME profiles SOURCES diagnostic/profiles/profiles.cpp LIBS liquefy_fluid)
 liquefy_add_plugin(NAME contacts SOURCES diagnostic/contacts/contacts.cpp LIBS liquefy_fluid)
 liquefy_add_plugin(NAME snapshots SOURCES diagnostic/snapshots/snapshots.cpp LIBS liquefy_fluid)
+liquefy_add_plugin(NAME pair SOURCES initializer/pair/pair.cpp)
+liquefy_add_plugin(NAME collision SOURCES diagnostic/collision/collision.cpp)

@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "liquefy/error.hpp"
+#include "liquefy/matrix_run.hpp"
 #include "liquefy/registry.hpp"
 #include "liquefy/scenario.hpp"
 #include "liquefy/simulation.hpp"
@@ -16,6 +17,8 @@ using namespace liquefy;
 static const char* kUsage = R"(usage:
   liquefy run SCENARIO [--set section.key=value]... [--out DIR] [--force] [--quiet]
   liquefy check SCENARIO [--set section.key=value]...
+  liquefy matrix FILE [-j N] [--out DIR] [--threads N] [--retry-failed] [--quiet]
+  liquefy matrix FILE --list | --gather | --submit slurm [--sbatch ARG]...  [--out DIR]
   liquefy plugins
   liquefy describe NAME        (a plugin name, or "run" for the framework's [run] keys)
 )";
@@ -88,6 +91,78 @@ int main(int argc, char** argv) {
                    e.library.filename().string() + ")",
                e.manifest->description, e.options);
       return 0;
+    }
+    if (cmd == "matrix") {
+      po::options_description opts("options");
+      opts.add_options()("file", po::value<std::string>(), "matrix file")(
+          "jobs,j", po::value<int>(), "cells at once")("out", po::value<std::string>(), "matrix folder")(
+          "threads", po::value<int>(), "threads per cell")("retry-failed", "rerun failed cells")(
+          "quiet", "no progress lines")("list", "list the cells and their state")(
+          "gather", "collect results and evaluate expectations; run nothing")(
+          "submit", po::value<std::string>(), "submit to a scheduler (slurm)")(
+          "sbatch", po::value<std::vector<std::string>>()->composing(), "extra sbatch argument")(
+          "progress", po::value<double>(), "seconds between progress lines")(
+          "cell", po::value<std::string>(), "run one cell STAGE/NAME")(
+          "stage", po::value<std::string>(), "stage of --cell-index")(
+          "cell-index", po::value<long>(), "run one cell by its index in --stage")(
+          "under-runner", "internal: started by the local runner");
+      po::positional_options_description pos;
+      pos.add("file", 1);
+      po::variables_map vm;
+      try {
+        po::store(po::command_line_parser(argc - 1, argv + 1).options(opts).positional(pos).run(), vm);
+      } catch (const po::error& e) {
+        throw Error(std::string(e.what()) + "\n" + kUsage);
+      }
+      if (!vm.count("file")) throw Error("matrix needs a matrix FILE\n" + std::string(kUsage));
+      MatrixRunOptions o;
+      o.self = "/proc/self/exe";
+      {
+        std::error_code ec;
+        auto self = std::filesystem::read_symlink("/proc/self/exe", ec);
+        if (!ec) o.self = self;
+      }
+      if (vm.count("out")) {
+        o.out = vm["out"].as<std::string>();
+        if (o.out.empty()) throw Error("--out needs a folder name");
+      }
+      if (vm.count("jobs")) {
+        o.jobs = vm["jobs"].as<int>();
+        if (o.jobs < 1 || o.jobs > 1024) throw Error("-j " + std::to_string(o.jobs) + ": expected 1 to 1024 cells at once");
+      }
+      if (vm.count("threads")) {
+        o.threads = vm["threads"].as<int>();
+        if (o.threads < 1 || o.threads > 256) throw Error("--threads " + std::to_string(o.threads) + ": expected 1 to 256");
+      }
+      if (vm.count("progress")) {
+        o.progress_interval = vm["progress"].as<double>();
+        if (!(o.progress_interval > 0)) throw Error("--progress: expected seconds > 0");
+      }
+      o.retry_failed = vm.count("retry-failed") > 0;
+      o.quiet = vm.count("quiet") > 0;
+      o.under_runner = vm.count("under-runner") > 0;
+      int modes = static_cast<int>(vm.count("list") + vm.count("gather") + vm.count("submit") +
+                                   (vm.count("cell") || vm.count("cell-index")));
+      if (modes > 1) throw Error("matrix: give at most one of --list, --gather, --submit, --cell");
+      if (vm.count("list")) o.mode = MatrixRunOptions::Mode::List;
+      if (vm.count("gather")) o.mode = MatrixRunOptions::Mode::Gather;
+      if (vm.count("submit")) {
+        if (vm["submit"].as<std::string>() != "slurm")
+          throw Error("--submit " + vm["submit"].as<std::string>() + ": the scheduler supported is slurm");
+        o.mode = MatrixRunOptions::Mode::Submit;
+        if (vm.count("sbatch")) o.sbatch_args = vm["sbatch"].as<std::vector<std::string>>();
+      }
+      if (vm.count("cell") && vm.count("cell-index")) throw Error("give --cell or --cell-index, not both");
+      if (vm.count("cell")) {
+        o.mode = MatrixRunOptions::Mode::Cell;
+        o.cell = vm["cell"].as<std::string>();
+      }
+      if (vm.count("cell-index")) {
+        o.mode = MatrixRunOptions::Mode::Cell;
+        o.cell_index = vm["cell-index"].as<long>();
+        if (vm.count("stage")) o.stage = vm["stage"].as<std::string>();
+      }
+      return run_matrix(vm["file"].as<std::string>(), o, registry);
     }
     if (cmd == "run" || cmd == "check") {
       po::options_description opts("options");

@@ -162,17 +162,24 @@ void apply_overrides(RawScenario& s, const std::vector<std::string>& sets) {
     if (eq == std::string::npos || dot == std::string::npos || dot == 0 || dot + 1 == lhs.size())
       throw Error("--set " + kv + ": expected section.key=value (e.g. --set contact.kn=1e8)");
     std::string section = lhs.substr(0, dot), key = lhs.substr(dot + 1);
-    if (!s.sections.count(section)) s.section_order.push_back(section);
-    auto& sec = s.sections[section];
-    const std::string value = trim(kv.substr(eq + 1));
-    if (key == "plugin" && sec.count("plugin") && sec["plugin"].text != value) {
-      // Swapping the plugin drops the file's keys of that section (they were the old plugin's);
-      // keys set on the command line stay.
-      for (auto it = sec.begin(); it != sec.end();)
-        it = it->second.origin.file == "command line" ? std::next(it) : sec.erase(it);
-    }
-    s.sections[section][key] = RawValue{trim(kv.substr(eq + 1)), Origin{"command line", 0}};
+    apply_override(s, section, key, RawValue{trim(kv.substr(eq + 1)), Origin{"command line", 0}});
   }
+}
+
+void apply_override(RawScenario& s, const std::string& section, const std::string& key,
+                    const RawValue& value) {
+  if (!s.sections.count(section)) s.section_order.push_back(section);
+  auto& sec = s.sections[section];
+  if (key == "plugin" && sec.count("plugin") && sec["plugin"].text != value.text) {
+    // Swapping the plugin drops the file's keys of that section (they were the old plugin's);
+    // keys set on the command line or by a matrix stay.
+    for (auto it = sec.begin(); it != sec.end();) {
+      const std::string& f = it->second.origin.file;
+      const bool keep = f == "command line" || (f == value.origin.file && it->first != "plugin");
+      it = keep ? std::next(it) : sec.erase(it);
+    }
+  }
+  sec[key] = value;
 }
 
 // ------------------------------------------------------------------ resolution

@@ -64,6 +64,7 @@ struct Simulation::Impl {
   World world;
   double dt = 0;
   bool solid_ready = false;
+  double fluid_s = 0, diagnostics_s = 0;  // wall time in fluid updates and diagnostics [s]
 
   Impl(const ResolvedScenario& s, const PluginRegistry& r, std::shared_ptr<spdlog::logger> l)
       : scenario(s), registry(r), log(std::move(l)), run(s.find("run")->params) {
@@ -93,8 +94,11 @@ struct Simulation::Impl {
   void step(Walls&& walls, bool with_fluid) {
     solid->first_half(world, dt);
     walls(world.time + dt);
-    if (with_fluid && fluid && (world.step + 1) % fluid_every == 0)
+    if (with_fluid && fluid && (world.step + 1) % fluid_every == 0) {
+      const auto t0 = Clock::now();
       fluid->update(world, world.time + dt, dt * static_cast<double>(fluid_every));
+      fluid_s += std::chrono::duration<double>(Clock::now() - t0).count();
+    }
     solid->compute_forces(world, dt);
     solid->second_half(world, dt);
     world.time += dt;
@@ -339,7 +343,9 @@ Summary Simulation::run(const fs::path& run_dir) {
       for (auto& d : I.diags) {
         bool due = d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * I.dt;
         if (due) {
+          const auto t0 = Clock::now();
           d.obj->execute(*d.ctx, d.series);
+          I.diagnostics_s += std::chrono::duration<double>(Clock::now() - t0).count();
           if (d.every == 0)
             while (d.next <= w.time + 0.5 * I.dt) d.next += d.interval;
         }
@@ -409,7 +415,9 @@ Summary Simulation::run(const fs::path& run_dir) {
   summary.set("performance.solid_neighbours_s", tn);
   summary.set("performance.solid_forces_s", tf);
   summary.set("performance.solid_integrate_s", ti);
-  summary.set("performance.other_s", run_wall - tn - tf - ti);  // driver, fluid, diagnostics
+  summary.set("performance.fluid_s", I.fluid_s);
+  summary.set("performance.diagnostics_s", I.diagnostics_s);
+  summary.set("performance.other_s", run_wall - tn - tf - ti - I.fluid_s - I.diagnostics_s);  // driver, loop, progress
   summary.set("performance.neighbour_rebuilds", static_cast<long long>(st.rebuilds - st0.rebuilds));
   summary.set("performance.contacts_at_end", static_cast<long long>(st.contacts));
   summary.set("performance.list_pairs_at_end", static_cast<long long>(st.pairs));
@@ -431,18 +439,22 @@ Summary Simulation::run(const fs::path& run_dir) {
 }
 
 Summary run_scenario(const RunRequest& req, const PluginRegistry& registry) {
-  auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
-  auto log = std::make_shared<spdlog::logger>("liquefy", console);
-  if (req.quiet) log->set_level(spdlog::level::warn);
-
   RawScenario raw = load_scenario(req.scenario);
   apply_overrides(raw, req.sets);
   ResolvedScenario resolved = resolve_scenario(raw, registry);
+  fs::path out = req.out.empty() ? fs::path("runs") / req.scenario.stem() : req.out;
+  return run_resolved(resolved, registry, out, req.force, req.quiet);
+}
+
+Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& registry,
+                     const fs::path& out, bool force, bool quiet) {
+  auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
+  auto log = std::make_shared<spdlog::logger>("liquefy", console);
+  if (quiet) log->set_level(spdlog::level::warn);
   Simulation sim(resolved, registry, log);  // validates everything before the folder exists
 
-  fs::path out = req.out.empty() ? fs::path("runs") / req.scenario.stem() : req.out;
   if (fs::exists(out)) {
-    if (!req.force)
+    if (!force)
       throw Error("run folder " + out.string() +
                   " exists; pass --force to replace it or --out DIR to write elsewhere");
     std::error_code rec;

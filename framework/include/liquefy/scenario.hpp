@@ -34,6 +34,10 @@ struct RawScenario {
 RawScenario load_scenario(const std::filesystem::path& file);
 // Applies "section.key=value" overrides.
 void apply_overrides(RawScenario& s, const std::vector<std::string>& sets);
+// Sets one key with its origin (a matrix file's line); `plugin = X` for another plugin drops
+// the section's keys from files, as --set does.
+void apply_override(RawScenario& s, const std::string& section, const std::string& key,
+                    const RawValue& value);
 
 struct ResolvedSection {
   std::string name;                  // e.g. "diagnostic.compaction"

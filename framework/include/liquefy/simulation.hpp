@@ -66,5 +66,8 @@ struct RunRequest {
   bool quiet = false;  // no console progress
 };
 Summary run_scenario(const RunRequest& req, const PluginRegistry& registry);
+// The same for a scenario already resolved (a matrix cell): `out` is replaced when `force`.
+Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& registry,
+                     const std::filesystem::path& out, bool force, bool quiet);
 
 }  // namespace liquefy

@@ -1,0 +1,73 @@
+#pragma once
+// Running a matrix: cells as child processes on this machine (`liquefy matrix FILE -j N`) or as
+// one SLURM job array per stage (`--submit slurm`), the same cells either way; results gathered
+// into matrix.csv / matrix.json; expectations evaluated into a pass/fail table.
+//
+// A cell is done when its folder holds cell.json with status completed (or failed: a failed
+// cell is not rerun unless --retry-failed) and the hash of the cell's resolved scenario and of
+// the files it reads equals the current one. The matrix folder is locked: one local runner at
+// a time (exclusive), SLURM array tasks share it; each cell has a lock of its own.
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "liquefy/expression.hpp"
+#include "liquefy/matrix.hpp"
+
+namespace liquefy {
+
+class PluginRegistry;
+struct ResolvedScenario;
+
+struct MatrixRunOptions {
+  enum class Mode { Run, List, Gather, Submit, Cell };
+  Mode mode = Mode::Run;
+  std::filesystem::path out;  // empty: runs/<matrix file stem>
+  int jobs = 0;               // cells at once; 0: as many as the cores allow
+  int threads = 0;            // threads per cell; 0: [matrix] threads (auto: cores / jobs)
+  bool retry_failed = false;
+  bool quiet = false;
+  double progress_interval = 10;  // wall seconds between progress lines
+  std::filesystem::path self;     // this executable (cells run as its child processes)
+  // Cell mode: one cell, by STAGE/NAME or by its index in a stage (a SLURM array task).
+  std::string cell, stage;
+  long cell_index = -1;
+  bool under_runner = false;  // started by the local runner, which holds the matrix lock
+  std::vector<std::string> sbatch_args;  // Submit: extra sbatch arguments
+};
+
+// The command; returns the process exit code (0: every cell completed and every expectation
+// holds). Bad input throws liquefy::Error before any cell runs.
+int run_matrix(const std::filesystem::path& file, const MatrixRunOptions& opt,
+               const PluginRegistry& registry);
+
+// Identity of a cell: FNV-1a (64 bit, hex) over every resolved key but scheduling ones
+// ([solid] threads, [run] progress_interval), the content of every file a string key names,
+// and the bytes of the plugin libraries and of the framework's own libraries (a rebuild that
+// changes no code changes no bytes, and reruns nothing).
+std::string cell_hash(const ResolvedScenario& s);
+
+struct CellResult {
+  std::string status = "pending";  // completed failed crashed running pending blocked invalid
+  std::string error;
+  std::string hash;
+  double wall_s = 0;
+  double estimate_s = 0;  // `check`'s estimate (0: unknown before upstream stages ran)
+  std::map<std::string, ExprValue> params;   // resolved scenario keys, section.key
+  std::map<std::string, ExprValue> figures;  // summary.json scalars, flattened a.b.c
+};
+
+struct ExpectationRow {
+  std::string expectation, subject, value, expected;
+  bool pass = false;
+  std::string detail;
+};
+
+// results[i] belongs to m.cells[i]. Cells that did not complete make their rows fail ("not
+// evaluated"), so a broken cell can never pass an expectation.
+std::vector<ExpectationRow> evaluate_expectations(const Matrix& m,
+                                                  const std::vector<CellResult>& results);
+std::string format_expectations(const std::vector<ExpectationRow>& rows);
+
+}  // namespace liquefy
