@@ -3,7 +3,7 @@ include(Catch)
 
 # Libraries for the loader's error paths; kept out of the default search path.
 set(LIQUEFY_TEST_PLUGIN_DIR ${PROJECT_BINARY_DIR}/tests/plugins)
-foreach(name bad_abi no_manifest throwing)
+foreach(name bad_abi no_manifest throwing crashing)
   add_library(test_plugin_${name} MODULE plugins/${name}.cpp)
   target_link_libraries(test_plugin_${name} PRIVATE liquefy_core)
   set_target_properties(test_plugin_${name} PROPERTIES PREFIX "" OUTPUT_NAME "test-${name}"
@@ -20,7 +20,8 @@ target_compile_definitions(liquefy_tests PRIVATE
   LIQUEFY_TEST_PLUGIN_DIR="${LIQUEFY_TEST_PLUGIN_DIR}"
   LIQUEFY_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   LIQUEFY_CLI="$<TARGET_FILE:liquefy>")
-add_dependencies(liquefy_tests liquefy test_plugin_bad_abi test_plugin_no_manifest test_plugin_throwing)
+add_dependencies(liquefy_tests liquefy test_plugin_bad_abi test_plugin_no_manifest test_plugin_throwing
+                 test_plugin_crashing)
 set_target_properties(liquefy_tests PROPERTIES BUILD_RPATH "$ORIGIN/../lib")
 catch_discover_tests(liquefy_tests WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
 

@@ -284,7 +284,7 @@ RawScenario Matrix::scenario(const MatrixCell& c, const fs::path& out) const {
   };
   for (const auto& s : st.sets) apply_override(raw, s.section, s.key, subst(s.value));
   for (std::size_t a = 0; a < axes.size(); ++a) {
-    if (c.choice[a] == npos) continue;
+    if (c.choice[a] == npos || axes[a].stage != c.stage) continue;  // upstream axes: its input
     for (std::size_t k = 0; k < axes[a].keys.size(); ++k) {
       std::string section, key;
       split_key(axes[a].keys[k], section, key);

@@ -293,22 +293,24 @@ Plan validate(const Matrix& m, const Folder& f, const PluginRegistry& reg, int t
   }
   // Expectations: every name read must be something a cell of that stage has.
   for (const auto& x : m.expectations) {
-    const MatrixCell* first = nullptr;
-    std::size_t fi = 0;
-    for (std::size_t i = 0; i < m.cells.size(); ++i)
-      if (m.cells[i].stage == x.stage) {
-        first = &m.cells[i];
-        fi = i;
-        break;
-      }
-    if (!first) continue;
+    // What the stage's cells have: their scenario keys and their diagnostics' summary groups.
     std::set<std::string> groups(summary_roots().begin(), summary_roots().end());
-    for (const auto& [k, v] : plan.results[fi].params)
-      if (k.rfind("diagnostic.", 0) == 0 && k.size() > 18 && k.substr(k.size() - 7) == ".plugin")
-        groups.insert(k.substr(11, k.size() - 18));
+    std::set<std::string> keys;
+    bool any = false;
+    for (std::size_t i = 0; i < m.cells.size(); ++i) {
+      if (m.cells[i].stage != x.stage) continue;
+      any = true;
+      for (const auto& kv : plan.results[i].params) {
+        const std::string& k = kv.first;
+        keys.insert(k);
+        if (k.rfind("diagnostic.", 0) == 0 && k.size() > 18 && k.substr(k.size() - 7) == ".plugin")
+          groups.insert(k.substr(11, k.size() - 18));
+      }
+    }
+    if (!any) continue;
     for (const Expression* e : {&x.value, &x.where, &x.equals, &x.min, &x.max}) {
       for (const auto& n : e->names()) {
-        if (m.find_axis(n) || plan.results[fi].params.count(n)) continue;
+        if (m.find_axis(n) || keys.count(n)) continue;
         const std::string root = n.substr(0, n.find('.'));
         if (groups.count(root) && n.find('.') != std::string::npos) continue;
         if (groups.count(root) && n.find('.') == std::string::npos &&
@@ -381,7 +383,8 @@ void write_results(const Matrix& m, const Folder& f, const std::vector<CellResul
   std::set<std::string> seen;
   for (const auto& r : res)
     for (const auto& [k, v] : r.figures)
-      if (k.rfind("plugins.", 0) != 0 && k != "scenario" && seen.insert(k).second) figs.push_back(k);
+      if (k.rfind("plugins.", 0) != 0 && k != "scenario" && k != "status" && seen.insert(k).second)
+        figs.push_back(k);  // the summary's status is the cell's (its own column)
   std::ostringstream csv;
   csv << "stage,cell,status";
   for (const auto& a : m.axes) csv << "," << csv_field(a.name);
@@ -1029,18 +1032,32 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     }
     todo.push_back(i);
   }
-  double known_est = 0;
-  std::size_t n_est = 0;
-  for (std::size_t i : todo)
-    if (res[i].estimate_s > 0) known_est += res[i].estimate_s, ++n_est;
-  const double mean_est = n_est ? known_est / static_cast<double>(n_est) : 0.0;
-  auto est_of = [&](std::size_t i) { return res[i].estimate_s > 0 ? res[i].estimate_s : mean_est; };
+  // Wall-time estimates: `check`'s (steps x grains at the calibrated rate, initialisation
+  // excluded) until cells finish; then, per stage, the measured wall of its finished cells
+  // (scaled by their estimates where both are known), so preparation stages and the fluid count.
+  std::map<std::string, std::pair<double, double>> stage_wall;  // stage -> (measured, estimated)
+  std::map<std::string, std::size_t> stage_done;
+  auto est_of = [&](std::size_t i) -> double {
+    const std::string& st = m.cells[i].stage;
+    if (stage_done[st] > 0) {
+      const auto [wm, we] = stage_wall[st];
+      if (we > 0 && res[i].estimate_s > 0) return res[i].estimate_s * wm / we;
+      return wm / static_cast<double>(stage_done[st]);
+    }
+    return res[i].estimate_s;  // 0: unknown until its upstream stage ran
+  };
   double total_est = 0;
-  for (std::size_t i : todo) total_est += est_of(i);
+  std::size_t unknown = 0;
+  for (std::size_t i : todo) {
+    total_est += est_of(i);
+    unknown += est_of(i) <= 0;
+  }
   std::cout << "matrix " << file.string() << (m.title.empty() ? "" : ": " + m.title) << "\n"
             << "  " << m.cells.size() << " cells, " << done_before << " done, " << todo.size()
             << " to run; " << jobs << " at a time, " << threads << " thread(s) each; estimated "
-            << hms(total_est / jobs) << " (check's estimate)\n"
+            << hms(total_est / jobs) << " (check's estimate, initialisation excluded"
+            << (unknown ? "; " + std::to_string(unknown) + " cells known only once their inputs exist" : "")
+            << ")\n"
             << "  folder " << out.string() << std::endl;
 
   std::signal(SIGINT, on_stop);
@@ -1048,17 +1065,22 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   std::vector<Running> running;
   std::vector<bool> blocked(m.cells.size(), false);
   std::size_t finished_n = 0, failed_n = 0;
-  double measured = 0, estimated_done = 0;
   auto t_start = Clock::now(), t_last = t_start;
   auto progress = [&] {
-    const double corr = estimated_done > 0 ? measured / estimated_done : 1.0;
     double left = 0;
-    for (std::size_t i : todo) left += est_of(i) * corr;
-    for (const auto& r : running)
-      left -= std::min(est_of(r.cell) * corr, std::chrono::duration<double>(Clock::now() - r.start).count());
+    std::size_t unknown_left = 0;
+    for (std::size_t i : todo) {
+      double e = est_of(i);
+      if (e <= 0) ++unknown_left;
+      for (const auto& r : running)
+        if (r.cell == i) e = std::max(0.0, e - std::chrono::duration<double>(Clock::now() - r.start).count());
+      left += e;
+    }
     std::cout << "matrix: " << done_before + finished_n << "/" << m.cells.size() << " done ("
               << failed_n << " failed), " << running.size() << " running, " << todo.size() - running.size()
-              << " waiting, ETA " << hms(std::max(0.0, left) / jobs) << std::endl;
+              << " waiting, ETA " << hms(left / jobs)
+              << (unknown_left ? " + " + std::to_string(unknown_left) + " cells not yet estimated" : "")
+              << std::endl;
   };
   while ((!todo.empty() || !running.empty()) && !g_stop) {
     // Launch what can run.
@@ -1165,8 +1187,11 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
         }
         ++finished_n;
         if (rec.status != "completed") ++failed_n;
-        if (res[i].estimate_s > 0 && rec.status == "completed")
-          measured += rec.wall_s, estimated_done += res[i].estimate_s;
+        if (rec.status == "completed") {
+          stage_wall[c.stage].first += rec.wall_s;
+          stage_wall[c.stage].second += res[i].estimate_s;
+          ++stage_done[c.stage];
+        }
         std::cout << "[" << done_before + finished_n << "/" << m.cells.size() << "] " << c.stage << "/"
                   << c.name << " " << rec.status << " in " << std::fixed << std::setprecision(1) << wall
                   << " s" << std::defaultfloat << (rec.error.empty() ? "" : ": " + rec.error) << std::endl;

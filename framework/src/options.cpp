@@ -200,7 +200,8 @@ const Origin& Params::origin(const std::string& key) const {
 }
 
 bool Params::is_default(const std::string& key) const {
-  return origin(key).file == "default";
+  return origin(key).file == "default" ||
+         std::find(default_valued_.begin(), default_valued_.end(), key) != default_valued_.end();
 }
 
 std::string format_value(const Value& v) {

@@ -201,6 +201,20 @@ Params parse_section(const std::string& section, const OptionSet& options,
     }
   }
   po::options_description desc = options.description(section);
+  std::vector<std::string> default_valued;
+  // The declared default as a typed value (for "given its default value").
+  auto parse_default = [&](const OptionSpec& spec) -> Value {
+    po::variables_map vm;
+    po::parsed_options parsed(&desc);
+    po::store(parsed, vm);  // the defaults only
+    switch (spec.type) {
+      case OptionType::Real: return vm[spec.name].as<double>();
+      case OptionType::Integer: return vm[spec.name].as<long long>();
+      case OptionType::Boolean: return vm[spec.name].as<bool>();
+      case OptionType::String: break;
+    }
+    return vm[spec.name].as<std::string>();
+  };
   for (const auto& spec : options.specs()) {
     auto it = values.find(spec.name);
     const bool given = it != values.end();
@@ -250,9 +264,12 @@ Params parse_section(const std::string& section, const OptionSet& options,
     }
     out[spec.name] = v;
     origins[spec.name] = origin;
+    if (given && format_value(v) == format_value(parse_default(spec))) default_valued.push_back(spec.name);
   }
   (void)file;
-  return Params(section, std::move(out), std::move(origins));
+  Params params(section, std::move(out), std::move(origins));
+  for (const auto& k : default_valued) params.mark_default_valued(k);
+  return params;
 }
 
 const ResolvedSection* ResolvedScenario::find(const std::string& name) const {

@@ -85,7 +85,10 @@ class Params {
   // anything else. Empty string: empty list.
   std::vector<double> real_list(const std::string& key) const;
   bool has(const std::string& key) const { return values_.count(key) != 0; }
+  // True when the key was not given, or was given its declared default value (a resolved.ini
+  // writes every key: re-running it must mean the same as the scenario it came from).
   bool is_default(const std::string& key) const;
+  void mark_default_valued(const std::string& key) { default_valued_.push_back(key); }
   const std::map<std::string, Value>& values() const { return values_; }
   const Origin& origin(const std::string& key) const;
 
@@ -101,6 +104,7 @@ class Params {
   std::string section_;
   std::map<std::string, Value> values_;
   std::map<std::string, Origin> origins_;
+  std::vector<std::string> default_valued_;
 };
 
 std::string format_value(const Value& v);
