@@ -13,7 +13,7 @@ endforeach()
 add_executable(liquefy_tests
   main.cpp support.cpp
   test_contact_collision.cpp test_dem_integration.cpp test_plugins.cpp test_scenario.cpp
-  test_hpp_driver_measure.cpp test_runs.cpp test_fluid.cpp test_diagnostics.cpp)
+  test_hpp_driver_measure.cpp test_runs.cpp test_fluid.cpp test_diagnostics.cpp test_matrix.cpp)
 target_link_libraries(liquefy_tests PRIVATE liquefy_core liquefy_fluid liquefy_warnings Catch2::Catch2)
 target_compile_definitions(liquefy_tests PRIVATE
   LIQUEFY_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
@@ -35,3 +35,26 @@ add_test(NAME plot_tools
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-plot-tools.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/plot-tools-test)
 set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77)
+
+# Matrices (label `matrix`): the runner through the CLI (failures and crashes recorded, kill and
+# resume, locks, changed inputs, reproduction from resolved.ini, gather), a real single-node SLURM
+# (skipped where it cannot start), and the shipped matrices whose expectations are the test.
+add_test(NAME matrix_cli
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-matrix.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
+          ${LIQUEFY_TEST_PLUGIN_DIR} ${PROJECT_BINARY_DIR}/matrix-cli-test)
+add_test(NAME matrix_slurm
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-matrix-slurm.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/matrix-slurm-test)
+set_tests_properties(matrix_slurm PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+foreach(m verify-restitution-linear verify-restitution-hertz smoke)
+  add_test(NAME matrix_${m}
+    COMMAND sh -c "rm -rf '${PROJECT_BINARY_DIR}/matrix-tests/${m}' && $<TARGET_FILE:liquefy> matrix '${PROJECT_SOURCE_DIR}/scenarios/matrices/${m}.ini' --out '${PROJECT_BINARY_DIR}/matrix-tests/${m}' --progress 60"
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endforeach()
+set_tests_properties(matrix_cli matrix_slurm matrix_verify-restitution-linear matrix_verify-restitution-hertz
+                     matrix_smoke PROPERTIES LABELS matrix)
+# The matrix plots on a tiny matrix (needs python3-numpy/matplotlib: setup-deps).
+add_test(NAME plot_matrix
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-plot-matrix.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/plot-matrix-test)
+set_tests_properties(plot_matrix PROPERTIES SKIP_RETURN_CODE 77 LABELS matrix)

@@ -79,7 +79,10 @@ TEST_CASE("a valid scenario resolves with every default filled in", "[scenario]"
   CHECK(c->params.real("kn") == 1e8);
   CHECK(c->params.real("gamma") == 2.16e5);  // default from the plugin's declaration
   CHECK(c->params.is_default("gamma"));
-  CHECK_FALSE(c->params.is_default("kn"));
+  // kn = 1e8 is written in the file and is also the declared default: it counts as the default
+  // (a resolved.ini, which writes every key, means what its scenario meant), origin kept
+  CHECK(c->params.is_default("kn"));
+  CHECK(c->params.origin("kn").file != "default");
   CHECK(r.find("diagnostic.compaction"));
   CHECK(r.find("run")->params.real("duration") == 0.001);
 }

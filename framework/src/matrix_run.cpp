@@ -245,10 +245,13 @@ std::map<std::string, ExprValue> params_of(const ResolvedScenario& s) {
   return out;
 }
 
-int auto_threads(const Matrix& m, int jobs) {
+// Threads per cell. auto = one: the cores are filled with cells (-j), which scales perfectly,
+// while a second DEM thread bought 13 % on the paper layer and loses on small ones
+// (docs/performance.md), and oversubscribed OpenMP threads spin (a 1 s cell took 56 s with two
+// threads beside another process). Set [matrix] threads or --threads for a few large cells.
+int auto_threads(const Matrix& m, int) {
   if (m.threads != "auto") return std::stoi(m.threads);
-  const int cores = std::max(1u, std::thread::hardware_concurrency());
-  return std::max(1, cores / std::max(1, jobs));
+  return 1;
 }
 
 // ------------------------------------------------------------------ validation
@@ -479,6 +482,9 @@ std::string file_hash(const fs::path& p) {
   return it->second;
 }
 
+// Input files change between calls (a stage rewrites its packing): never cached.
+std::string file_hash_uncached(const fs::path& p) { return hex(fnv1a(read_file(p))); }
+
 // The framework's own libraries (libliquefy*.so beside the core library): a change in the
 // scheduler or the fluid numerics changes results as surely as a plugin's.
 const std::vector<fs::path>& core_libraries() {
@@ -512,12 +518,15 @@ std::string cell_hash(const ResolvedScenario& s) {
     for (const auto& [k, v] : sec.params.values()) {
       if ((sec.name == "solid" && k == "threads") || (sec.name == "run" && k == "progress_interval"))
         continue;  // scheduling, not identity
-      o << k << "=" << format_value(v) << "\n";
-      if (const std::string* str = std::get_if<std::string>(&v); str && !str->empty()) {
+      const OptionSpec* spec = sec.plugin ? sec.plugin->options.find(k) : run_options().find(k);
+      if (spec && spec->input_file && !std::get<std::string>(v).empty()) {
+        // the file by its content, wherever it lies (a matrix folder may move)
         std::error_code ec;
         const fs::path p = sec.params.path(k);
-        if (fs::is_regular_file(p, ec)) o << k << "#content=" << hex(fnv1a(read_file(p))) << "\n";
+        o << k << "#content=" << (fs::is_regular_file(p, ec) ? file_hash_uncached(p) : "missing") << "\n";
+        continue;
       }
+      o << k << "=" << format_value(v) << "\n";
     }
   }
   return hex(fnv1a(o.str()));

@@ -75,6 +75,12 @@ OptionSet& OptionSet::string(std::string name, std::string def, std::string help
               std::move(choices)});
 }
 
+OptionSet& OptionSet::input_file(std::string name, std::string def, std::string help) {
+  OptionSpec s{std::move(name), OptionType::String, std::move(def), "", std::move(help), {}, {}};
+  s.input_file = true;
+  return add(std::move(s));
+}
+
 const OptionSpec* OptionSet::find(const std::string& name) const {
   for (const auto& s : specs_)
     if (s.name == name) return &s;

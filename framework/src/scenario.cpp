@@ -295,7 +295,11 @@ std::string ResolvedScenario::to_ini() const {
     if (s.plugin) o << "plugin = " << s.plugin->manifest->name << "\n";
     const OptionSet& opts = s.plugin ? s.plugin->options : run_options();
     for (const auto& spec : opts.specs()) {
-      o << spec.name << " = " << format_value(s.params.values().at(spec.name));
+      const Value& v = s.params.values().at(spec.name);
+      if (spec.input_file && !std::get<std::string>(v).empty())
+        o << spec.name << " = " << fs::absolute(s.params.path(spec.name)).lexically_normal().string();
+      else
+        o << spec.name << " = " << format_value(v);
       std::string note;
       if (!spec.unit.empty()) note += "[" + spec.unit + "] ";
       note += s.params.origin(spec.name).describe();

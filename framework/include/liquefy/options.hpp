@@ -34,6 +34,9 @@ struct OptionSpec {
   std::string help;
   Range range;
   std::vector<std::string> choices;  // String options: allowed values (empty = any)
+  // String options naming a file the run reads: resolved.ini writes its absolute path (a run
+  // folder re-runs from anywhere) and a matrix cell's identity includes its content.
+  bool input_file = false;
 };
 
 // Builder used by plugins in their `declare` function.
@@ -45,6 +48,7 @@ class OptionSet {
   OptionSet& boolean(std::string name, bool def, std::string help);
   OptionSet& string(std::string name, std::string def, std::string help,
                     std::vector<std::string> choices = {});
+  OptionSet& input_file(std::string name, std::string def, std::string help);
   OptionSet& add(OptionSpec spec);
 
   const std::vector<OptionSpec>& specs() const { return specs_; }

@@ -16,7 +16,7 @@ class logger;
 
 namespace liquefy {
 
-inline constexpr int kAbiVersion = 3;
+inline constexpr int kAbiVersion = 4;
 
 enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
 const char* to_string(Role r);

@@ -75,7 +75,7 @@ class PackingFile final : public Initializer {
 };
 
 void declare(OptionSet& o) {
-  o.string("file", "", "Packing file (relative to the scenario file that sets it)")
+  o.input_file("file", "", "Packing file (relative to the scenario file that sets it)")
       .real("density", 2640.0, "kg/m^3", "Grain density rho_s", Range::positive())
       .real("width", 0.0, "m", "Periodic width (0: from the file's header)", Range::non_negative());
 }

@@ -1,0 +1,120 @@
+#!/usr/bin/env bash
+# CTest matrix_cli: the matrix runner through the CLI on the small test layer.
+#  - cells that fail (an exception) or crash (SIGSEGV) are recorded with their reason, the others
+#    complete, the runner exits 1; failed cells are not rerun unless --retry-failed;
+#  - a runner killed with SIGKILL (its whole process group) resumes without redoing finished cells;
+#  - a second runner on the same folder, and another matrix file's runner, are refused;
+#  - a changed input reruns only the cells it affects;
+#  - a cell is reproduced byte for byte from its own resolved.ini;
+#  - --gather rebuilds matrix.csv and evaluates expectations (a failing one exits 1).
+# usage: check-matrix.sh LIQUEFY_CLI SOURCE_DIR TEST_PLUGIN_DIR WORK_DIR
+set -euo pipefail
+cli=$1 src=$2 plugdir=$3 work=$4
+rm -rf "$work" && mkdir -p "$work"
+mkdir -p "$work/plugins" && cp "$plugdir/test-crashing.so" "$work/plugins/"  # not the broken test libraries
+export LIQUEFY_PLUGIN_PATH=$work/plugins
+fail() { echo "FAIL: $*"; exit 1; }
+status_of() { awk -F, -v c="$2" 'NR > 1 && $2 == c { print $3 }' "$1/matrix.csv"; }
+
+# ---- failures are recorded, the others go on
+cat > "$work/crash.ini" <<INI
+[matrix]
+scenario = $src/tests/data/small-layer.ini
+run.duration = 0.003
+diagnostic.crash.plugin = test-crashing
+diagnostic.crash.at = 0.001
+
+[axis.how]
+diagnostic.crash.how = none, throw, segv
+INI
+set +e
+"$cli" matrix "$work/crash.ini" --out "$work/crash" -j 2 > "$work/crash.log" 2>&1
+rc=$?
+set -e
+cat "$work/crash.log"
+[[ $rc == 1 ]] || fail "a matrix with failed cells must exit 1 (got $rc)"
+[[ $(status_of "$work/crash" hownone) == completed ]] || fail "hownone not completed"
+[[ $(status_of "$work/crash" howthrow) == failed ]] || fail "howthrow not failed"
+[[ $(status_of "$work/crash" howsegv) == crashed ]] || fail "howsegv not crashed"
+grep -q "howthrow failed in .*deliberate failure at t = " "$work/crash.log" || fail "no reason for the failed cell"
+grep -q "howsegv crashed in .*killed by SIGSEGV" "$work/crash.log" || fail "no reason for the crashed cell"
+grep -q "deliberate failure" "$work/crash/matrix.csv" || fail "matrix.csv lacks the error"
+"$cli" matrix "$work/crash.ini" --out "$work/crash" > "$work/crash2.log" 2>&1 || true
+grep -q "3 cells, 3 done, 0 to run" "$work/crash2.log" || { cat "$work/crash2.log"; fail "failed cells rerun without --retry-failed"; }
+"$cli" matrix "$work/crash.ini" --out "$work/crash" --retry-failed > "$work/crash3.log" 2>&1 || true
+grep -q "3 cells, 1 done, 2 to run" "$work/crash3.log" || { cat "$work/crash3.log"; fail "--retry-failed did not rerun"; }
+
+# ---- kill and resume
+cat > "$work/long.ini" <<INI
+[matrix]
+scenario = $src/tests/data/small-layer.ini
+run.duration = 0.04
+
+[axis.gamma]
+driver.gamma = 0.1, 0.15, 0.2, 0.25, 0.3
+
+[expect.ran]
+value = run.simulated_s
+equals = run.duration
+rel_tol = 1e-4
+reason = every cell runs to its end
+
+[expect.never]
+value = compaction.phi0
+max = 0.1
+reason = a deliberately false expectation (the porosity is about 0.45): --gather must exit 1
+INI
+setsid "$cli" matrix "$work/long.ini" --out "$work/long" -j 1 > "$work/long1.log" 2>&1 &
+pid=$!
+trap 'kill -9 -- "-$pid" 2>/dev/null || true' EXIT  # never leave the runner behind
+for _ in $(seq 1 600); do
+  n=$(grep -c "completed in" "$work/long1.log" || true)
+  (( n >= 2 )) && break
+  sleep 0.1
+done
+(( n >= 2 )) || { cat "$work/long1.log"; fail "two cells did not complete in 60 s"; }
+# a second runner on the same folder is refused while the first holds it
+if "$cli" matrix "$work/long.ini" --out "$work/long" > "$work/second.log" 2>&1; then fail "a second runner was accepted"; fi
+grep -q "is in use by another runner" "$work/second.log" || { cat "$work/second.log"; fail "no lock message"; }
+kill -9 -- "-$pid"
+wait "$pid" 2>/dev/null || true
+sleep 0.2
+done_cells=$(grep -l '"status": "completed"' "$work"/long/main/*/cell.json | xargs -n1 dirname | xargs -n1 basename)
+declare -A stamp
+for c in $done_cells; do stamp[$c]=$(stat -c %Y.%y "$work/long/main/$c/cell.json"); done
+"$cli" matrix "$work/long.ini" --out "$work/long" -j 2 > "$work/long2.log" 2>&1 || true
+cat "$work/long2.log"
+k=$(echo "$done_cells" | wc -w)
+grep -q "5 cells, $k done, $((5 - k)) to run" "$work/long2.log" || fail "the resumed runner did not skip the $k finished cells"
+for c in $done_cells; do
+  [[ ${stamp[$c]} == $(stat -c %Y.%y "$work/long/main/$c/cell.json") ]] || fail "finished cell $c was redone"
+done
+grep -q "5/5 cells completed" "$work/long2.log" || fail "the resumed matrix did not complete"
+grep -q "ran .*pass" "$work/long2.log" || fail "no expectation table"
+grep -q "never .*FAIL" "$work/long2.log" || fail "the false expectation passed"
+[[ $(awk 'END { print NR }' "$work/long/matrix.csv") == 6 ]] || fail "matrix.csv should have 5 rows"
+grep -q '"cells"' "$work/long/matrix.json" || fail "no matrix.json"
+
+# ---- a changed input reruns only the cells it affects
+sed -i 's/driver.gamma = 0.1, 0.15, 0.2, 0.25, 0.3/driver.gamma = 0.1, 0.15, 0.2, 0.25, 0.35/' "$work/long.ini"
+"$cli" matrix "$work/long.ini" --out "$work/long" > "$work/long3.log" 2>&1 || true
+grep -q "5 cells, 4 done, 1 to run" "$work/long3.log" || { cat "$work/long3.log"; fail "a changed value reran other cells"; }
+printf '\n[override.slow]\nwhere = gamma == 0.1\nrun.duration = 0.02\n' >> "$work/long.ini"
+"$cli" matrix "$work/long.ini" --out "$work/long" > "$work/long4.log" 2>&1 || true
+grep -q "5 cells, 4 done, 1 to run" "$work/long4.log" || { cat "$work/long4.log"; fail "an override reran other cells"; }
+
+# ---- another matrix file cannot use the folder
+cp "$work/long.ini" "$work/other.ini"
+if "$cli" matrix "$work/other.ini" --out "$work/long" > "$work/other.log" 2>&1; then fail "another matrix file took the folder"; fi
+grep -q "holds the cells of .*long.ini" "$work/other.log" || { cat "$work/other.log"; fail "no ownership message"; }
+
+# ---- a cell is reproduced from its own resolved.ini
+"$cli" run "$work/long/main/gamma0.2/resolved.ini" --out "$work/again" --quiet
+cmp "$work/long/main/gamma0.2/compaction.csv" "$work/again/compaction.csv" || fail "resolved.ini does not reproduce the cell"
+
+# ---- gather: rebuilt results, expectations evaluated, exit 1 for the failing one
+rm "$work/long/matrix.csv"
+if "$cli" matrix "$work/long.ini" --out "$work/long" --gather > "$work/gather.log" 2>&1; then fail "gather passed a failing expectation"; fi
+grep -q "5/5 cells completed, 0 failed; 5/10 expectations hold" "$work/gather.log" || { cat "$work/gather.log"; fail "gather summary"; }
+[[ -s "$work/long/matrix.csv" ]] || fail "gather wrote no matrix.csv"
+echo "matrix CLI checks passed"

@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# CTest plot_matrix: a tiny scenario matrix (2 Gammas x hpp/drained x 2 replicas of the small test
+# layer, 0.002 s each) is run with `liquefy matrix`; tools/plot-matrix must draw a summary figure
+# against Gamma (one line per mode) and the compaction curves as non-empty PNG and PDF files, and
+# refuse an unknown figure with a message naming it; tools/compare-runs on two cells must label
+# them by the key that differs (fluid.plugin), not by their shared title.
+# usage: check-plot-matrix.sh LIQUEFY_CLI SOURCE_DIR WORK_DIR
+set -euo pipefail
+cli=$1 src=$(cd "$2" && pwd) work=$3
+if ! /usr/bin/python3 -c "import numpy, matplotlib" 2>/dev/null; then
+  echo "python3-numpy / python3-matplotlib missing (tools/setup-deps installs them): skipped"
+  exit 77
+fi
+rm -rf "$work" && mkdir -p "$work"
+work=$(cd "$work" && pwd)
+cat > "$work/tiny.ini" <<EOF
+[matrix]
+title = plot-matrix test
+scenario = $src/tests/data/small-layer.ini
+run.duration = 0.002
+permeability.plugin = kozeny-carman
+permeability.kappa0 = 3e-10
+
+[axis.gamma]
+driver.gamma = 0.1, 0.25
+
+[axis.mode]
+fluid.plugin = hpp, drained
+
+[axis.seed]
+replica = true
+run.title = r1, r2
+EOF
+"$cli" matrix "$work/tiny.ini" --out "$work/m" -j 2 > "$work/matrix.log" 2>&1 || { cat "$work/matrix.log"; exit 1; }
+[[ -s "$work/m/matrix.json" ]] || { echo "liquefy matrix wrote no matrix.json"; exit 1; }
+
+need() {  # need FILE...: each exists and is not empty
+  for f in "$@"; do [[ -s "$f" ]] || { echo "missing or empty: $f"; exit 1; }; done
+}
+
+# a summary figure against Gamma, one line per mode, replicas aggregated
+"$src/tools/plot-matrix" "$work/m" --y compaction.dphi_rel_end_mean --x gamma --lines mode
+need "$work/m/figures/compaction.dphi_rel_end_mean.png" "$work/m/figures/compaction.dphi_rel_end_mean.pdf"
+# the compaction curves: panels per mode, lines per Gamma
+"$src/tools/plot-matrix" "$work/m" --curves --panels mode --lines gamma --out "$work/curves.png"
+need "$work/curves.png" "$work/curves.pdf"
+"$src/tools/plot-matrix" "$work/m" --curves
+need "$work/m/figures/curves.png" "$work/m/figures/curves.pdf"
+
+# an unknown figure: refused, naming it (and a close name)
+if "$src/tools/plot-matrix" "$work/m" --y compaction.dphi_rel_end_meen --x gamma 2>"$work/err.txt"; then
+  echo "plot-matrix accepted an unknown figure"; exit 1
+fi
+grep -q "compaction.dphi_rel_end_meen" "$work/err.txt" || { echo "error does not name the figure:"; cat "$work/err.txt"; exit 1; }
+grep -q "compaction.dphi_rel_end_mean" "$work/err.txt" || { echo "error lists no close name:"; cat "$work/err.txt"; exit 1; }
+# an unknown axis likewise
+if "$src/tools/plot-matrix" "$work/m" --y compaction.dphi_rel_end_mean --x gama 2>"$work/err.txt"; then
+  echo "plot-matrix accepted an unknown axis"; exit 1
+fi
+grep -q "gama" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
+
+# compare-runs on two cells that differ only in the fluid model: labelled by fluid.plugin
+mapfile -t pair < <(/usr/bin/python3 - "$work/m" <<'EOF'
+import json, os, sys
+cells = json.load(open(os.path.join(sys.argv[1], "matrix.json")))["cells"]
+pick = lambda mode: next(c for c in cells if c["status"] == "completed" and c["values"]["mode"] == mode
+                         and c["values"]["seed"] == "r1" and abs(c["values"]["gamma"] - 0.25) < 1e-12)
+for mode in ("hpp", "drained"):
+    print(os.path.join(sys.argv[1], pick(mode)["dir"]))
+EOF
+)
+[[ ${#pair[@]} -eq 2 ]] || { echo "could not pick two cells from matrix.json"; exit 1; }
+mapfile -t labels < <("$src/tools/compare-runs" --print-labels "${pair[@]}")
+[[ ${#labels[@]} -eq 2 ]] || { echo "compare-runs printed ${#labels[@]} labels, expected 2"; exit 1; }
+[[ "${labels[0]}" != "${labels[1]}" ]] || { echo "compare-runs labels collide: ${labels[0]}"; exit 1; }
+for l in "${labels[@]}"; do
+  [[ "$l" == *fluid.plugin=* ]] || { echo "label does not name the differing key: $l"; exit 1; }
+done
+"$src/tools/compare-runs" "${pair[@]}" --out "$work/compare.png"
+need "$work/compare.png" "$work/compare.pdf"
+echo "plot-matrix: figures drawn; compare-runs labels: ${labels[0]} | ${labels[1]}"
