@@ -18,3 +18,4 @@ liquefy_add_plugin(NAME contacts SOURCES diagnostic/contacts/contacts.cpp LIBS l
 liquefy_add_plugin(NAME snapshots SOURCES diagnostic/snapshots/snapshots.cpp LIBS liquefy_fluid)
 liquefy_add_plugin(NAME pair SOURCES initializer/pair/pair.cpp)
 liquefy_add_plugin(NAME collision SOURCES diagnostic/collision/collision.cpp)
+liquefy_add_plugin(NAME consolidation SOURCES diagnostic/consolidation/consolidation.cpp LIBS liquefy_fluid)

@@ -43,8 +43,11 @@ void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
     dmax = std::max(dmax, 2 * w.r[i]);
     ++n;
   }
-  if (n == 0) throw Error("[fluid] " + name_ + ": no free grains");
-  const double dmean = dsum / static_cast<double>(n);
+  // A fluid column without free grains (verification: Terzaghi) needs its level and spacing.
+  if (n == 0 && (level_ <= 0 || spacing_ <= 0))
+    params_.fail(level_ <= 0 ? "level" : "spacing",
+                 "the scene has no free grains: give the fluid level and the grid spacing");
+  const double dmean = n ? dsum / static_cast<double>(n) : spacing_ / 2;
   if (level_ <= 0) {
     level_ = top;
     log_->info("fluid level set to the top of the highest grain: {:.4f} m", level_);
@@ -79,7 +82,8 @@ void GridFluid::update(World& w, double t, double dt) {
 std::string GridFluid::check_report(const FluidCheckInput& in) const {
   std::ostringstream o;
   o.precision(4);
-  const double phi0 = in.porosity > 0 ? in.porosity : 0.434;
+  const bool grains = in.r_mean > 0;  // false: a fluid column without free grains (phi = 1)
+  const double phi0 = in.porosity > 0 ? in.porosity : (grains ? 0.434 : 1.0);
   // kappa0 of the theory: the law at the initial porosity and the mean radius squared (the
   // law's own reference point, e.g. Kozeny-Carman's phi0 option, may differ from the packing).
   const double k0 = in.permeability
@@ -100,7 +104,7 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   o << "fluid           " << name_ << ", " << in.permeability->describe() << "\n";
   o << "  kappa0        " << k0 << " m^2 (the law at the layer's phi0)\n";
   o << "  D             " << D << " m^2/s (kappa0 / (beta eta phi0), phi0 = " << phi0
-    << (in.porosity > 0 ? "" : " assumed") << ")\n";
+    << (in.porosity > 0 || !grains ? "" : " assumed") << ")\n";
   if (h > 0) {
     const double td = h * h / D;
     o << "  t_d           " << td << " s (h = " << h << " m)\n";
@@ -119,7 +123,7 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
     << "would need <= 0.25; CVODE's BDF is implicit)\n";
   o << "  coupling      every " << in.every << " steps = " << dtc << " s; Darcy relaxation "
     << "time of a grain " << tau << " s\n";
-  if (dtc > tau) {
+  if (grains && dtc > tau) {
     // The drag relaxes a grain's velocity on tau; an explicit (lagged) coupling over a longer
     // interval overshoots and grows (forward Euler on the relaxation is unstable above 2 tau).
     std::ostringstream m;

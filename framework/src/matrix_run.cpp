@@ -1059,7 +1059,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   std::size_t unknown = 0;
   for (std::size_t i : todo) {
     total_est += est_of(i);
-    unknown += est_of(i) <= 0;
+    unknown += est_of(i) <= 0 && !m.cells[i].upstream.empty();
   }
   std::cout << "matrix " << file.string() << (m.title.empty() ? "" : ": " + m.title) << "\n"
             << "  " << m.cells.size() << " cells, " << done_before << " done, " << todo.size()
@@ -1080,7 +1080,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     std::size_t unknown_left = 0;
     for (std::size_t i : todo) {
       double e = est_of(i);
-      if (e <= 0) ++unknown_left;
+      if (e <= 0 && !m.cells[i].upstream.empty()) ++unknown_left;
       for (const auto& r : running)
         if (r.cell == i) e = std::max(0.0, e - std::chrono::duration<double>(Clock::now() - r.start).count());
       left += e;

@@ -140,17 +140,24 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
   GrainEstimate est = I.init->estimate();
   F.free_grains = est.free;
   F.wall_grains = est.wall;
-  F.r_min = est.r_min;
-  F.r_max = est.r_max;
-  F.m_min = sphere_volume(est.r_min) * est.density;
-  // The shortest collision: two of the smallest free grains (a wall counts as infinite mass,
-  // which lengthens the contact).
-  F.collision_time = I.law->collision_time(0.5 * F.m_min, 0.5 * F.r_min);
   F.dt_auto = I.run.real("dt") == 0.0;
-  F.dt = F.dt_auto ? I.run.real("dt_factor") * I.law->stiffness_time(F.m_min, F.r_min)
-                   : I.run.real("dt");
-  F.dt_ratio = F.dt / F.collision_time;
-  if (!(F.dt_ratio <= I.run.real("max_dt_ratio"))) {
+  if (est.free == 0) {
+    // No free grain, no collision (a fluid column for verification): the step is the user's.
+    if (F.dt_auto)
+      I.run.fail("dt", "the scene has no free grains, so no collision time sets the step: give [run] dt");
+    F.dt = I.run.real("dt");
+  } else {
+    F.r_min = est.r_min;
+    F.r_max = est.r_max;
+    F.m_min = sphere_volume(est.r_min) * est.density;
+    // The shortest collision: two of the smallest free grains (a wall counts as infinite mass,
+    // which lengthens the contact).
+    F.collision_time = I.law->collision_time(0.5 * F.m_min, 0.5 * F.r_min);
+    F.dt = F.dt_auto ? I.run.real("dt_factor") * I.law->stiffness_time(F.m_min, F.r_min)
+                     : I.run.real("dt");
+    F.dt_ratio = F.dt / F.collision_time;
+  }
+  if (est.free > 0 && !(F.dt_ratio <= I.run.real("max_dt_ratio"))) {
     std::ostringstream m;
     m << "time step above the stable limit: dt = " << F.dt << " s is " << F.dt_ratio
       << " of the smallest collision time " << F.collision_time << " s (at most "

@@ -37,6 +37,7 @@ class GridFluid : public FluidModel {
   double level() const override { return level_; }
   double fluid_density() const override { return rho_f_; }
   double viscosity() const override { return eta_; }
+  double compressibility() const override { return beta_; }
   double kappa0() const override { return perm_ ? perm_->kappa0() : 0.0; }
   double permeability_at(double phi, double r2) const override {
     return perm_ ? perm_->at(phi, r2) : 0.0;

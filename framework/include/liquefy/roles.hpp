@@ -113,6 +113,7 @@ class FluidModel : public Plugin {
   virtual double level() const = 0;         // fluid level [m]
   virtual double fluid_density() const = 0;  // [kg/m^3]
   virtual double viscosity() const { return 0; }  // [Pa s] (0: no Darcy flow modelled)
+  virtual double compressibility() const { return 0; }  // fluid beta [1/Pa] (0: incompressible / none)
   virtual double kappa0() const { return 0; }     // reference permeability [m^2]
   // The permeability law at a porosity and mean squared radius (kappa0 when there is none).
   virtual double permeability_at(double, double) const { return kappa0(); }
