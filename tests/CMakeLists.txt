@@ -46,7 +46,10 @@ add_test(NAME matrix_slurm
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-matrix-slurm.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/matrix-slurm-test)
 set_tests_properties(matrix_slurm PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
-foreach(m verify-restitution-linear verify-restitution-hertz verify-terzaghi smoke)
+add_test(NAME matrix_smoke
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-matrix-smoke.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/matrix-tests/smoke)
+foreach(m verify-restitution-linear verify-restitution-hertz verify-terzaghi)
   add_test(NAME matrix_${m}
     COMMAND sh -c "rm -rf '${PROJECT_BINARY_DIR}/matrix-tests/${m}' && $<TARGET_FILE:liquefy> matrix '${PROJECT_SOURCE_DIR}/scenarios/matrices/${m}.ini' --out '${PROJECT_BINARY_DIR}/matrix-tests/${m}' --progress 60"
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

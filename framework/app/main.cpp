@@ -17,7 +17,7 @@ using namespace liquefy;
 static const char* kUsage = R"(usage:
   liquefy run SCENARIO [--set section.key=value]... [--out DIR] [--force] [--quiet]
   liquefy check SCENARIO [--set section.key=value]...
-  liquefy matrix FILE [-j N] [--out DIR] [--threads N] [--retry-failed] [--quiet]
+  liquefy matrix FILE [-j N] [--out DIR] [--set section.key=value]... [--threads N] [--retry-failed]
   liquefy matrix FILE --list | --gather | --submit slurm [--sbatch ARG]...  [--out DIR]
   liquefy plugins
   liquefy describe NAME        (a plugin name, or "run" for the framework's [run] keys)
@@ -105,7 +105,8 @@ int main(int argc, char** argv) {
           "cell", po::value<std::string>(), "run one cell STAGE/NAME")(
           "stage", po::value<std::string>(), "stage of --cell-index")(
           "cell-index", po::value<long>(), "run one cell by its index in --stage")(
-          "under-runner", "internal: started by the local runner");
+          "under-runner", "internal: started by the local runner")(
+          "set", po::value<std::vector<std::string>>()->composing(), "section.key=value for every cell");
       po::positional_options_description pos;
       pos.add("file", 1);
       po::variables_map vm;
@@ -138,6 +139,9 @@ int main(int argc, char** argv) {
         o.progress_interval = vm["progress"].as<double>();
         if (!(o.progress_interval > 0)) throw Error("--progress: expected seconds > 0");
       }
+      if (vm.count("set")) o.sets = vm["set"].as<std::vector<std::string>>();
+      for (const auto& s : o.sets)
+        if (s.find('\'') != std::string::npos) throw Error("--set " + s + ": quotes are not allowed in matrix overrides");
       o.retry_failed = vm.count("retry-failed") > 0;
       o.quiet = vm.count("quiet") > 0;
       o.under_runner = vm.count("under-runner") > 0;

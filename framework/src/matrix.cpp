@@ -299,6 +299,7 @@ RawScenario Matrix::scenario(const MatrixCell& c, const fs::path& out) const {
     }
     for (const auto& s : o.sets) apply_override(raw, s.section, s.key, subst(s.value));
   }
+  apply_overrides(raw, sets);
   return raw;
 }
 

@@ -883,6 +883,7 @@ struct Running {
 int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRegistry& reg) {
   using Mode = MatrixRunOptions::Mode;
   Matrix m = load_matrix(file);
+  m.sets = opt.sets;
   const fs::path out = opt.out.empty() ? fs::path("runs") / file.stem() : opt.out;
   Folder f{m, out};
 
@@ -997,7 +998,11 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
          << "#SBATCH --chdir=" << fs::current_path().string() << "\n"
          << "exec " << self.string() << " matrix " << mf.string() << " --out " << od.string()
          << " --stage " << st.name << " --cell-index \"$SLURM_ARRAY_TASK_ID\" --threads " << threads
-         << (opt.retry_failed ? " --retry-failed" : "") << "\n";
+         << (opt.retry_failed ? " --retry-failed" : "") << [&] {
+              std::string a;
+              for (const auto& s : opt.sets) a += " --set '" + s + "'";
+              return a;
+            }() << "\n";
       write_atomic(script, sh.str());
       fs::permissions(script, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
       std::string cmd = "sbatch --parsable";
@@ -1136,6 +1141,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
                                        "--cell", c.stage + "/" + c.name, "--threads",
                                        std::to_string(threads), "--under-runner"};
       if (opt.retry_failed) args.push_back("--retry-failed");
+      for (const auto& s : opt.sets) args.insert(args.end(), {"--set", s});
       std::cout.flush();
       pid_t pid = ::fork();
       if (pid < 0) throw Error("cannot start a cell process: " + std::string(std::strerror(errno)));

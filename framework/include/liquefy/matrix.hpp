@@ -90,6 +90,9 @@ struct Matrix {
   std::vector<MatrixOverride> overrides;
   std::vector<Expectation> expectations;
   std::vector<MatrixCell> cells;  // by stage in run order, then in axis order
+  // Command-line overrides ("section.key=value", `liquefy matrix --set`): applied last, to the
+  // cells of every stage (a quick trial of a long matrix: --set run.duration=0.01).
+  std::vector<std::string> sets;
 
   const MatrixStage& stage(const std::string& name) const;
   const MatrixCell* find_cell(const std::string& stage, const std::string& name) const;

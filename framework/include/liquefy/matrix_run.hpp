@@ -35,6 +35,7 @@ struct MatrixRunOptions {
   long cell_index = -1;
   bool under_runner = false;  // started by the local runner, which holds the matrix lock
   std::vector<std::string> sbatch_args;  // Submit: extra sbatch arguments
+  std::vector<std::string> sets;         // --set section.key=value for every cell
 };
 
 // The command; returns the process exit code (0: every cell completed and every expectation
