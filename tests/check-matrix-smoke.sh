@@ -6,7 +6,7 @@
 set -euo pipefail
 cli=$1 src=$2 work=$3
 fail() { echo "FAIL: $*"; exit 1; }
-rm -rf "$work"
+rm -rf "$work" && mkdir -p "$(dirname "$work")"
 cd "$src"
 "$cli" matrix scenarios/matrices/smoke.ini --out "$work" --progress 60 | tee "$work.log"
 grep -q "6/6 cells completed, 0 not; 15/15 expectations hold" "$work.log" || fail "smoke matrix summary"
