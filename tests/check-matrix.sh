@@ -95,6 +95,25 @@ grep -q "never .*FAIL" "$work/long2.log" || fail "the false expectation passed"
 [[ $(awk 'END { print NR }' "$work/long/matrix.csv") == 6 ]] || fail "matrix.csv should have 5 rows"
 grep -q '"cells"' "$work/long/matrix.json" || fail "no matrix.json"
 
+# ---- Ctrl-C (SIGINT to the runner's process group): exit 130, the stopped cells rerun next time
+setsid "$cli" matrix "$work/long.ini" --out "$work/int" -j 2 > "$work/int1.log" 2>&1 &
+pid=$!
+trap 'kill -9 -- "-$pid" 2>/dev/null || true' EXIT
+for _ in $(seq 1 600); do
+  grep -q "completed in" "$work/int1.log" && break
+  sleep 0.1
+done
+kill -INT -- "-$pid"
+set +e
+wait "$pid"
+rc=$?
+set -e
+cat "$work/int1.log"
+[[ $rc == 130 ]] || fail "an interrupted matrix must exit 130 (got $rc)"
+if grep -q '"status": "crashed"' "$work"/int/main/*/cell.json 2>/dev/null; then fail "an interrupted cell was recorded as crashed"; fi
+"$cli" matrix "$work/long.ini" --out "$work/int" -j 2 > "$work/int2.log" 2>&1 || true
+grep -q "5/5 cells completed" "$work/int2.log" || { cat "$work/int2.log"; fail "the interrupted matrix did not complete on resume"; }
+
 # ---- a changed input reruns only the cells it affects
 sed -i 's/driver.gamma = 0.1, 0.15, 0.2, 0.25, 0.3/driver.gamma = 0.1, 0.15, 0.2, 0.25, 0.35/' "$work/long.ini"
 "$cli" matrix "$work/long.ini" --out "$work/long" > "$work/long3.log" 2>&1 || true

@@ -1186,6 +1186,16 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
         running.erase(it);
         todo.erase(std::find(todo.begin(), todo.end(), i));
         CellRecord rec = read_record(f.state(c));
+        const int sig = WIFSIGNALED(st) ? WTERMSIG(st) : 0;
+        if (sig == SIGINT || sig == SIGTERM || sig == SIGKILL || sig == SIGHUP) {
+          // Stopped from outside (Ctrl-C, a scheduler, the OOM killer): not the cell's fault, so
+          // nothing is recorded and the next run starts it again.
+          ++finished_n;
+          ++failed_n;
+          std::cout << "[" << done_before + finished_n << "/" << m.cells.size() << "] " << c.stage << "/"
+                    << c.name << " stopped by " << signal_name(sig) << "; it reruns next time" << std::endl;
+          continue;
+        }
         if (WIFSIGNALED(st) || rec.status == "running" || rec.status.empty()) {
           rec.status = WIFSIGNALED(st) ? "crashed" : "failed";
           rec.error = WIFSIGNALED(st) ? std::string("killed by ") + signal_name(WTERMSIG(st)) +
