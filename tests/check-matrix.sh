@@ -127,6 +127,38 @@ cp "$work/long.ini" "$work/other.ini"
 if "$cli" matrix "$work/other.ini" --out "$work/long" > "$work/other.log" 2>&1; then fail "another matrix file took the folder"; fi
 grep -q "holds the cells of .*long.ini" "$work/other.log" || { cat "$work/other.log"; fail "no ownership message"; }
 
+# ---- folders that are not this matrix's, and trials with --set, never replace cells
+mkdir -p "$work/notmine/main/gamma0.1" && echo keep > "$work/notmine/main/gamma0.1/mydata.txt"
+if "$cli" matrix "$work/long.ini" --out "$work/notmine" > "$work/notmine.log" 2>&1; then fail "a non-matrix folder was adopted"; fi
+grep -q "exists and holds no matrix" "$work/notmine.log" || { cat "$work/notmine.log"; fail "no message for a non-matrix folder"; }
+[[ -s "$work/notmine/main/gamma0.1/mydata.txt" ]] || fail "a user's file was deleted"
+if "$cli" matrix "$work/long.ini" --out "$work/long" --set run.duration=0.01 > "$work/trial.log" 2>&1; then fail "a trial replaced the study's cells"; fi
+grep -q "was made with no --set, not --set run.duration=0.01: a trial with other overrides needs its own --out" "$work/trial.log" || { cat "$work/trial.log"; fail "no trial message"; }
+if "$cli" matrix "$work/long.ini" --out "$work/trial" --set driver.gamma=0.5 > "$work/trial2.log" 2>&1; then fail "--set on a swept key accepted"; fi
+grep -q "driver.gamma is swept by \[axis.gamma\]" "$work/trial2.log" || { cat "$work/trial2.log"; fail "no swept-key message"; }
+
+# ---- an upstream stage that reruns reruns its downstream cells in the same invocation
+cat > "$work/stages.ini" <<INI
+[matrix]
+scenario = $src/tests/data/small-layer.ini
+run.duration = 0.002
+initializer.file = \${pack}/packing.txt
+
+[stage.pack]
+scenario = $src/tests/data/small-layer.ini
+run.duration = 0.002
+run.save_packing = packing.txt
+
+[axis.g]
+driver.gamma = 0.1, 0.2
+INI
+"$cli" matrix "$work/stages.ini" --out "$work/stages" > "$work/stages1.log" 2>&1 || { cat "$work/stages1.log"; fail "stages run"; }
+awk '/^\[stage.pack\]/ { s = 1 } s && /^run.duration/ { $0 = "run.duration = 0.003"; s = 0 } { print }' "$work/stages.ini" > "$work/stages2.ini"
+mv "$work/stages2.ini" "$work/stages.ini"
+"$cli" matrix "$work/stages.ini" --out "$work/stages" > "$work/stages2.log" 2>&1 || { cat "$work/stages2.log"; fail "stages rerun"; }
+grep -q "3 cells, 0 done, 3 to run" "$work/stages2.log" || { cat "$work/stages2.log"; fail "the downstream cells of a changed stage were taken as done"; }
+grep -q "3/3 cells completed" "$work/stages2.log" || fail "stages rerun incomplete"
+
 # ---- a cell is reproduced from its own resolved.ini
 "$cli" run "$work/long/main/gamma0.2/resolved.ini" --out "$work/again" --quiet
 cmp "$work/long/main/gamma0.2/compaction.csv" "$work/again/compaction.csv" || fail "resolved.ini does not reproduce the cell"

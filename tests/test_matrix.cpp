@@ -180,6 +180,27 @@ TEST_CASE("matrix files: bad input is refused naming file, line and key", "[matr
                     Contains("its value 'hpp' is not a number"));
   CHECK_THAT(error_of(kHead + "[override.o]\nwhere = gama > 1\nrun.duration = 1\n"),
                     Contains("'gama' is not an axis"));
+  // found by a hostile review: names that would escape the folder, the same cell twice, names an
+  // expression already uses, keys of another kind, overrides that never apply, a runaway product
+  CHECK_THAT(error_of(kHead + "[axis.g]\ndriver.gamma = 1, 2\nlabels = a, ..\n"), Contains("'..' is not a valid label"));
+  CHECK_THAT(error_of(kHead + "name = {g}\n[axis.g]\ndriver.start = 1, 2\nlabels = a, .x\n"), Contains("'.x' is not a valid label"));
+  CHECK_THAT(error_of(kHead + "[axis.g]\ndriver.gamma = 1e5, 100000\n"),
+             Contains("m.ini:4: [axis.g] values 1 and 2 (1e5, 100000) are the same"));
+  CHECK_THAT(error_of(kHead + "[axis.pi]\ndriver.gamma = 1, 2\n"), Contains("'pi' is reserved"));
+  CHECK_THAT(error_of(kHead + "[axis.time_step_s]\ndriver.gamma = 1, 2\n"), Contains("'time_step_s' is reserved"));
+  CHECK_THAT(error_of(kHead + "[axis.g]\ndriver.gamma = 1, 2\n[expect.x]\nvalue = a\nalong = g\nexponent = 1\nequals = 1\nrel_tol = 0.1\nreason = r\n"),
+             Contains("m.ini:7: [expect.x] along belongs to kind = monotonic or scaling or threshold, not to kind = cell") &&
+                 Contains("did you forget 'kind = ...'?"));
+  CHECK_THAT(error_of(kHead + "[axis.g]\ndriver.gamma = 1, 2\n[expect.x]\nkind = scaling\nvalue = a\nalong = g\nrel_tol = 0.1\nmax = 3\nreason = r\n"),
+             Contains("max belongs to kind = cell, not to kind = scaling"));
+  CHECK_THAT(error_of(kHead + "[axis.g]\ndriver.gamma = 1, 2\n[override.o]\nwhere = g > 5\ncontact.knn = 1\n"),
+             Contains("m.ini:5: [override.o] where = g > 5 matches no cell of stage main"));
+  CHECK_THAT(error_of(kHead + "[axis.a]\ndriver.gamma = range(1, 1000, 1)\n[axis.b]\ndriver.start = range(1, 1000, 1)\n"),
+             Contains("more than 100000 cells"));
+  CHECK_THAT(error_of(kHead + "[axis.t]\nrun.title = \"a, b\", c\n"), Contains("quotes are not part of the syntax"));
+  Matrix semi = load_matrix(matrix_file("semi", kHead + "[axis.d]\ndiagnostic.probes.depths = 0.07,0.14; 0.05,0.1\n"));
+  REQUIRE(semi.cells.size() == 2);
+  CHECK(semi.axes[0].values[0][0].text == "0.07,0.14");
 }
 
 TEST_CASE("matrix validation: unknown keys, values out of range and missing figures, before any cell runs",
@@ -241,6 +262,20 @@ TEST_CASE("expectations: each kind passes and fails, replicas aggregate, unfinis
   CHECK(pass["scales"] == std::vector<bool>{false});
   CHECK(pass["mono"] == std::vector<bool>{true});  // 1, 2, 2.05: still increasing
   CHECK(pass["eq"] == std::vector<bool>{true, true, false});
+  // flat is not increasing; a zero reference has no ratio; a threshold needs both sides
+  {
+    std::vector<CellResult> flat;
+    for (int k = 0; k < 3; ++k)
+      for (int r = 0; r < 2; ++r) flat.push_back(done({{"rate", k == 0 ? 0.0 : 1.0}}));
+    auto fr = evaluate_expectations(m, flat);
+    for (const auto& r : fr) {
+      if (r.expectation == "mono") CHECK_FALSE(r.pass);
+      if (r.expectation == "scales") {
+        CHECK_FALSE(r.pass);
+        CHECK_THAT(r.detail, Contains("is 0: no ratio"));
+      }
+    }
+  }
   res[1].status = "failed";
   res[1].error = "CVODE failed";
   rows = evaluate_expectations(m, res);

@@ -157,7 +157,23 @@ std::vector<std::string> expand_values(const std::string& text, const std::strin
     }
     return out;
   }
-  auto out = split_list(t);
+  if (t.find('"') != std::string::npos || t.find('\'') != std::string::npos)
+    throw Error(where + ": '" + text + "': quotes are not part of the syntax; separate values "
+                "with ';' when they contain commas (0.07,0.14; 0.05,0.1)");
+  std::vector<std::string> out;
+  if (t.find(';') != std::string::npos) {
+    std::string cur;
+    for (char c : t + ";") {
+      if (c == ';') {
+        out.push_back(trim(cur));
+        cur.clear();
+      } else {
+        cur += c;
+      }
+    }
+  } else {
+    out = split_list(t);
+  }
   for (const auto& v : out)
     if (v.empty())
       throw Error(where + ": '" + text + "': empty value in the list (expected v1, v2, ...)");
@@ -171,6 +187,7 @@ std::string label_of(const std::string& v) {
                     c == '-' || c == '_';
     out += ok ? c : '-';
   }
+  if (!out.empty() && out[0] == '.') out[0] = '_';  // never ".", ".." or a hidden folder
   return out;
 }
 
@@ -220,7 +237,7 @@ std::vector<std::string> stage_refs(const std::string& v) {
   if (!hint.empty()) msg += "; did you mean '" + hint + "'?";
   msg += " Settings:";
   for (const auto& v : valid) msg += " " + v;
-  msg += "; scenario keys are written section.key (e.g. driver.gamma)";
+  if (section.rfind("expect", 0) != 0) msg += ". Scenario keys are written section.key (e.g. driver.gamma)";
   throw Error(msg);
 }
 
@@ -331,6 +348,7 @@ Matrix load_matrix(const fs::path& file) {
         throw Error(at(sec.line) + ": [stage.main]: 'main' is the [matrix] section's stage");
       MatrixStage st;
       st.name = sec.name == "matrix" ? "main" : tail;
+      st.name_line = sec.line;
       for (const auto& e : sec.entries) {
         std::string section, key;
         if (split_key(e.key, section, key)) {
@@ -345,6 +363,7 @@ Matrix load_matrix(const fs::path& file) {
                         st.scenario.string() + ")");
         } else if (e.key == "name") {
           st.name_template = e.value;
+          st.name_line = e.line;
         } else if (e.key == "title" && sec.name == "matrix") {
           m.title = e.value;
         } else if (e.key == "threads" && sec.name == "matrix") {
@@ -372,9 +391,20 @@ Matrix load_matrix(const fs::path& file) {
     if (head == "axis" || head == "override" || head == "expect") {
       if (!named || !valid_name(tail) || tail.find('-') != std::string::npos)
         throw Error(at(sec.line) + ": [" + sec.name + "]: write [" + head +
-                    ".NAME] with a NAME of letters, digits and '_' (it is used in expressions)");
+                    ".NAME] with a NAME of ASCII letters, digits and '_'" +
+                    (head == "axis" ? " (axis names are used in expressions and cell names)" : ""));
     }
     if (head == "axis") {
+      // Names an expression or matrix.csv already gives a meaning: constants, operators,
+      // functions, the summary's scalar figures, the table's own columns.
+      static const std::set<std::string> reserved = {
+          "pi", "and", "or", "not", "abs", "sqrt", "exp", "log", "log10", "pow", "min", "max",
+          "scenario", "title", "time_step_s", "collision_time_s", "dt_over_collision_time",
+          "saved_packing", "stage", "cell", "status", "wall_s", "estimate_s", "hash", "error"};
+      if (reserved.count(tail))
+        throw Error(at(sec.line) + ": [" + sec.name + "]: '" + tail +
+                    "' is reserved (a constant, an operator, a function or a summary figure in "
+                    "expressions, or a column of matrix.csv); choose another axis name");
       MatrixAxis ax;
       ax.name = tail;
       ax.origin = origin(sec.line);
@@ -414,14 +444,28 @@ Matrix load_matrix(const fs::path& file) {
                       std::to_string(labels.size()) + " names for " + std::to_string(ax.size()) +
                       " values");
         for (auto& l : labels) {
-          if (l.empty() || label_of(l) != l)
+          if (l.empty() || label_of(l) != l || l[0] == '.')
             throw Error(at(labels_line) + ": [" + sec.name + "] labels: '" + l +
-                        "' is not a valid label (letters, digits, '.', '+', '-', '_')");
+                        "' is not a valid label (letters, digits, '.', '+', '-', '_'; not starting with '.')");
         }
         ax.labels = labels;
       } else {
         for (const auto& v : ax.values.front()) ax.labels.push_back(label_of(v.text));
       }
+      for (std::size_t i = 0; i < ax.size(); ++i)
+        for (std::size_t j = 0; j < i; ++j) {
+          bool same = true;
+          for (std::size_t k = 0; k < ax.keys.size(); ++k) {
+            double a, b;
+            const std::string &ta = ax.values[k][i].text, &tb = ax.values[k][j].text;
+            same = same && (ta == tb || (read_number(ta, a) && read_number(tb, b) && a == b));
+          }
+          if (same)
+            throw Error(ax.values[0][i].origin.describe() + ": [" + sec.name + "] values " +
+                        std::to_string(j + 1) + " and " + std::to_string(i + 1) + " (" +
+                        ax.values[0][j].text + ", " + ax.values[0][i].text +
+                        ") are the same: two cells would run the same scenario");
+        }
       std::set<std::string> seen;
       for (std::size_t i = 0; i < ax.size(); ++i)
         if (!seen.insert(ax.labels[i]).second)
@@ -504,6 +548,26 @@ Matrix load_matrix(const fs::path& file) {
       if (x.kind != "cell" && x.aggregate == "each")
         throw Error(here + "kind = " + x.kind +
                     " compares cells along an axis: aggregate replicas with mean, median, min or max");
+      {
+        // Keys another kind reads: an error, not silently ignored (a forgotten `kind = scaling`).
+        std::map<std::string, std::vector<std::string>> allowed = {
+            {"cell", {"equals", "rel_tol", "abs_tol", "min", "max"}},
+            {"scaling", {"along", "exponent", "rel_tol"}},
+            {"monotonic", {"along", "direction", "abs_tol"}},
+            {"threshold", {"along", "at", "below_max", "above_min"}}};
+        const std::vector<std::string> kind_keys = {"equals", "rel_tol", "abs_tol", "min", "max", "along",
+                                                    "exponent", "direction", "at", "below_max", "above_min"};
+        for (const auto& e : sec.entries) {
+          if (std::find(kind_keys.begin(), kind_keys.end(), e.key) == kind_keys.end()) continue;
+          const auto& ok = allowed[x.kind];
+          if (std::find(ok.begin(), ok.end(), e.key) != ok.end()) continue;
+          std::string other;
+          for (const auto& [k, keys] : allowed)
+            if (std::find(keys.begin(), keys.end(), e.key) != keys.end()) other += (other.empty() ? "" : " or ") + k;
+          throw Error(at(e.line) + ": " + w + e.key + " belongs to kind = " + other + ", not to kind = " +
+                      x.kind + (sec.entries.size() && x.kind == "cell" ? " (the default: did you forget 'kind = ...'?)" : ""));
+        }
+      }
       if (x.kind == "cell") {
         if (x.equals.empty() && x.min.empty() && x.max.empty())
           throw Error(here + "kind = cell needs 'equals = EXPR' (with rel_tol or abs_tol), "
@@ -645,6 +709,18 @@ Matrix load_matrix(const fs::path& file) {
   }
 
   // ---- cells
+  std::size_t total = 0;
+  for (const auto& st : m.stages) {
+    std::size_t n = 1;
+    for (std::size_t a : st.axes) {
+      n *= m.axes[a].size();
+      if (n > 100000) break;
+    }
+    total += n;
+    if (total > 100000)
+      throw Error(file.string() + ": stage " + st.name + ": more than 100000 cells (the axes multiply); "
+                  "split the study into several matrices");
+  }
   for (const auto& st : m.stages) {
     std::vector<std::size_t> choice(m.axes.size(), npos);
     std::size_t index = 0;
@@ -680,7 +756,7 @@ Matrix load_matrix(const fs::path& file) {
           throw Error(file.string() + ": [" + (s.name == "main" ? "matrix" : "stage." + s.name) +
                       "] name = " + s.name_template + ": '" + name +
                       "' names an axis its cells do not run over");
-        if (label_of(name) != name)
+        if (label_of(name) != name || name[0] == '.')
           throw Error(file.string() + ": [" + (s.name == "main" ? "matrix" : "stage." + s.name) +
                       "] name = " + s.name_template + ": '" + name +
                       "' is not a folder name (letters, digits, '.', '+', '-', '_')");
@@ -690,11 +766,25 @@ Matrix load_matrix(const fs::path& file) {
       for (const auto& r : st.needs) c.upstream[r] = name_of(m.stage(r));
       auto [it, fresh] = first_by_name.emplace(c.name, c.name);
       if (!fresh)
-        throw Error(file.string() + ": stage " + st.name + ": two cells are named '" + c.name +
+        throw Error(file.string() + ":" + std::to_string(st.name_line) + ": stage " + st.name +
+                    ": two cells are named '" + c.name +
                     "' (the name template must use every axis that takes more than one value)");
       m.cells.push_back(std::move(c));
     };
     expand(0);
+  }
+  // An override whose clause matches no cell is a mistake (a value edited away, a typo in a
+  // number): its keys would never be checked either.
+  for (const auto& o : m.overrides) {
+    bool any = false;
+    for (const auto& c : m.cells)
+      if (c.stage == o.stage &&
+          (o.where.empty() || o.where.truth([&](const std::string& n) { return m.axis_value(c, n); })))
+        any = true;
+    if (!any)
+      throw Error(o.origin.describe() + ": [override." + o.name + "] where = " + o.where.text() +
+                  " matches no cell of stage " + o.stage +
+                  " (axis names read their values, e.g. gamma == 0.25, mode == \"dpp\")");
   }
   return m;
 }

@@ -145,24 +145,48 @@ struct Folder {
     return out / c.stage / ("." + c.name + ".lock");
   }
 
-  // The folder belongs to one matrix file: another file's runner is refused.
-  void claim() const {
+  // The folder belongs to one matrix file and one set of --set overrides: another file's or
+  // another trial's runner is refused (it would replace the cells), and so is a folder that
+  // holds anything but a matrix. `write` = false: check only (--gather, --list).
+  void claim(bool write = true) const {
+    const fs::path src = out / "matrix.source";
+    const std::string me = fs::weakly_canonical(m.file).string();
+    std::string sets;
+    for (const auto& s : m.sets) sets += (sets.empty() ? "" : " ") + s;
     std::error_code ec;
+    if (fs::exists(out) && !fs::is_directory(out))
+      throw Error("--out " + out.string() + " is not a folder (choose another with --out DIR)");
+    if (fs::exists(src)) {
+      std::istringstream in(read_file(src));
+      std::string owner, owner_sets;
+      std::getline(in, owner);
+      std::getline(in, owner_sets);
+      if (owner_sets.rfind("set: ", 0) == 0) owner_sets = owner_sets.substr(5);
+      const bool moved = owner != me && !fs::exists(owner) &&
+                         fs::path(owner).filename() == fs::path(me).filename();
+      if (owner != me && !moved)
+        throw Error("matrix folder " + out.string() + " holds the cells of " + owner + ", not of " +
+                    me + " (choose another with --out DIR)");
+      if (owner_sets != sets)
+        throw Error("matrix folder " + out.string() + " was made with " +
+                    (owner_sets.empty() ? std::string("no --set") : "--set " + owner_sets) + ", not " +
+                    (sets.empty() ? std::string("without --set") : "--set " + sets) +
+                    ": a trial with other overrides needs its own --out DIR (its cells would replace these)");
+      if (moved && write) {
+        std::cout << "matrix: " << me << " takes over the folder of " << owner << " (moved)" << std::endl;
+        write_atomic(src, me + "\nset: " + sets + "\n");
+      }
+      return;
+    }
+    if (!write) return;
+    if (fs::exists(out) && !fs::is_empty(out, ec))
+      throw Error("--out " + out.string() + " exists and holds no matrix (no matrix.source): choose an "
+                  "empty or new folder with --out DIR");
     fs::create_directories(out, ec);
     if (ec)
       throw Error("cannot create the matrix folder " + out.string() + ": " + ec.message() +
                   " (choose another with --out DIR)");
-    const fs::path src = out / "matrix.source";
-    const std::string me = fs::weakly_canonical(m.file).string();
-    if (fs::exists(src)) {
-      std::string owner = read_file(src);
-      while (!owner.empty() && (owner.back() == '\n' || owner.back() == '\r')) owner.pop_back();
-      if (owner != me)
-        throw Error("matrix folder " + out.string() + " holds the cells of " + owner +
-                    ", not of " + me + " (choose another with --out DIR)");
-      return;
-    }
-    write_atomic(src, me + "\n");
+    write_atomic(src, me + "\nset: " + sets + "\n");
   }
 };
 
@@ -327,6 +351,30 @@ Plan validate(const Matrix& m, const Folder& f, const PluginRegistry& reg, int t
                     "; diagnostics' figures are NAME.*, NAME of [diagnostic.NAME])");
       }
     }
+  }
+  // A where clause over axes and scenario keys only is evaluated now, on every cell of its stage.
+  for (const auto& x : m.expectations) {
+    if (x.where.empty()) continue;
+    std::size_t i0 = 0;
+    bool figures = false;
+    for (const auto& n : x.where.names()) {
+      bool known = m.find_axis(n) != nullptr;
+      for (std::size_t i = 0; i < m.cells.size() && !known; ++i)
+        known = m.cells[i].stage == x.stage && plan.results[i].params.count(n);
+      figures = figures || !known;
+    }
+    if (figures) continue;  // reads summary figures: evaluated after the run
+    bool any = false;
+    for (std::size_t i = i0; i < m.cells.size(); ++i) {
+      if (m.cells[i].stage != x.stage) continue;
+      any = x.where.truth([&](const std::string& n) -> std::optional<ExprValue> {
+              if (auto v = m.axis_value(m.cells[i], n)) return v;
+              if (auto it = plan.results[i].params.find(n); it != plan.results[i].params.end()) return it->second;
+              return std::nullopt;
+            }) || any;
+    }
+    if (!any)
+      throw Error(x.where.where() + ": '" + x.where.text() + "' matches no cell of stage " + x.stage);
   }
   return plan;
 }
@@ -720,7 +768,7 @@ std::vector<ExpectationRow> evaluate_expectations(const Matrix& m,
         const double e = x.exponent.value_or(1.0);
         const auto [x0, v0] = pts.front();
         double worst = 0;
-        bool pass = pts.size() >= 2 && v0 != 0;
+        bool pass = pts.size() >= 2 && v0 != 0 && x0 != 0;
         for (const auto& [px, pv] : pts) {
           const double want = std::pow(px / x0, e), got = pv / v0;
           const double dev = std::abs(got / want - 1);
@@ -729,23 +777,32 @@ std::vector<ExpectationRow> evaluate_expectations(const Matrix& m,
         }
         row.expected = "value ~ " + x.along + "^" + fmt(e) + " +- " + fmt(*x.rel_tol * 100) + " %";
         row.detail = pts.size() < 2 ? "needs two values along " + x.along
-                                    : "worst ratio deviation " + fmt(worst * 100) + " %";
+                     : v0 == 0        ? "the reference value at " + x.along + " = " + fmt(x0) + " is 0: no ratio"
+                     : x0 == 0        ? "the reference " + x.along + " is 0: no ratio"
+                                      : "worst ratio deviation " + fmt(worst * 100) + " %";
         row.pass = pass;
       } else if (x.kind == "monotonic") {
+        // Strictly, or within the slack abs_tol when one is given.
         const double slack = x.abs_tol.value_or(0.0);
         bool pass = pts.size() >= 2;
+        if (!pass) row.detail = "needs two values along " + x.along;
         for (std::size_t k = 1; k < pts.size(); ++k) {
-          const double d = pts[k].second - pts[k - 1].second;
-          if (x.direction == "increasing" ? d < -slack : d > slack) {
+          const double d = (pts[k].second - pts[k - 1].second) * (x.direction == "increasing" ? 1 : -1);
+          if (slack > 0 ? d < -slack : !(d > 0)) {
             pass = false;
             row.detail = "breaks at " + x.along + " = " + fmt(pts[k].first);
           }
         }
-        row.expected = x.direction + " along " + x.along + (slack > 0 ? " (slack " + fmt(slack) + ")" : "");
+        row.expected = x.direction + " along " + x.along + (slack > 0 ? " (slack " + fmt(slack) + ")" : " (strictly)");
         row.pass = pass;
       } else {  // threshold
         bool pass = true;
-        std::string crossing;
+        std::size_t below = 0, above = 0;
+        for (const auto& pt : pts) (pt.first < *x.at ? below : above)++;
+        if ((x.below_max && below == 0) || (x.above_min && above == 0)) {
+          pass = false;
+          row.detail = "no value of " + x.along + (below == 0 ? " below " : " at or above ") + fmt(*x.at);
+        }
         for (std::size_t k = 0; k < pts.size(); ++k) {
           const auto [px, pv] = pts[k];
           if (px < *x.at && x.below_max && !(pv < *x.below_max)) {
@@ -884,6 +941,13 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   using Mode = MatrixRunOptions::Mode;
   Matrix m = load_matrix(file);
   m.sets = opt.sets;
+  for (const auto& s : opt.sets) {
+    const std::string key = s.substr(0, s.find('='));
+    for (const auto& a : m.axes)
+      if (std::find(a.keys.begin(), a.keys.end(), key) != a.keys.end())
+        throw Error("--set " + s + ": " + key + " is swept by [axis." + a.name + "] (" + a.origin.describe() +
+                    "); the cells' names and matrix.csv would show values they did not run with");
+  }
   const fs::path out = opt.out.empty() ? fs::path("runs") / file.stem() : opt.out;
   Folder f{m, out};
 
@@ -927,6 +991,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   const int threads = opt.threads > 0 ? opt.threads : auto_threads(m, jobs);
 
   if (opt.mode == Mode::List || opt.mode == Mode::Gather) {
+    f.claim(false);
     Plan plan = validate(m, f, reg, threads, opt.mode == Mode::List);
     auto res = fs::exists(out) ? gather(m, f, plan, reg, threads) : plan.results;
     if (opt.mode == Mode::List) {
@@ -1038,7 +1103,14 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   std::vector<std::size_t> todo;
   std::vector<CellResult> res = gather(m, f, plan, reg, threads);
   std::size_t done_before = 0;
-  for (std::size_t i = 0; i < m.cells.size(); ++i) {
+  for (std::size_t i = 0; i < m.cells.size(); ++i) {  // stages in run order
+    // A cell reading a cell that will run now cannot be known to be done: its input changes.
+    bool upstream_runs = false;
+    for (const auto& [st, name] : m.cells[i].upstream) {
+      const std::size_t ui = static_cast<std::size_t>(m.find_cell(st, name) - m.cells.data());
+      upstream_runs = upstream_runs || std::find(todo.begin(), todo.end(), ui) != todo.end();
+    }
+    if (upstream_runs) plan.hashes[i].clear();  // decided when its inputs exist
     const bool known = !plan.hashes[i].empty();
     if (known && finished(read_record(f.state(m.cells[i])), plan.hashes[i], opt.retry_failed)) {
       ++done_before;
@@ -1078,6 +1150,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   std::signal(SIGTERM, on_stop);
   std::vector<Running> running;
   std::vector<bool> blocked(m.cells.size(), false);
+  std::vector<std::string> blocked_why(m.cells.size());
   std::size_t finished_n = 0, failed_n = 0;
   auto t_start = Clock::now(), t_last = t_start;
   auto progress = [&] {
@@ -1110,6 +1183,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
         const std::size_t ui = static_cast<std::size_t>(up - m.cells.data());
         const std::string s = read_record(f.state(*up)).status;
         const bool pending = std::find(todo.begin(), todo.end(), ui) != todo.end();
+        if (pending && !blocked[ui]) ready = false;  // it runs first (its old output is stale)
         if (s != "completed") {
           ready = false;
           if (!pending || blocked[ui]) broken = true, why = st + "/" + name + " " + (s.empty() ? "did not run" : s);
@@ -1117,8 +1191,9 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
       }
       if (broken) {
         blocked[i] = true;
+        blocked_why[i] = "needs " + why;
         res[i].status = "blocked";
-        res[i].error = "needs " + why;
+        res[i].error = blocked_why[i];
         std::cout << "matrix: " << c.stage << "/" << c.name << " blocked: needs " << why << std::endl;
         todo.erase(todo.begin() + static_cast<long>(k));
         --k;
@@ -1222,7 +1297,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
                   << " s" << std::defaultfloat << (rec.error.empty() ? "" : ": " + rec.error) << std::endl;
         res = gather(m, f, plan, reg, threads);
         for (std::size_t b = 0; b < blocked.size(); ++b)
-          if (blocked[b]) res[b].status = "blocked";
+          if (blocked[b]) res[b].status = "blocked", res[b].error = blocked_why[b];
         write_results(m, f, res);
       }
     }
@@ -1240,7 +1315,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   std::signal(SIGTERM, SIG_DFL);
   res = gather(m, f, plan, reg, threads);
   for (std::size_t b = 0; b < blocked.size(); ++b)
-    if (blocked[b]) res[b].status = "blocked";
+    if (blocked[b]) res[b].status = "blocked", res[b].error = blocked_why[b];
   write_results(m, f, res);
   auto rows = evaluate_expectations(m, res);
   std::size_t done = 0, bad = 0;

@@ -58,6 +58,7 @@ struct MatrixStage {
   Origin origin;  // of its `scenario` key
   std::vector<MatrixSet> sets;
   std::string name_template;
+  int name_line = 0;               // of `name`, else of the section header (for messages)
   std::vector<std::string> needs;  // stages read through ${NAME}
   std::vector<std::size_t> axes;   // Matrix::axes entries its cells run over, in file order
 };
