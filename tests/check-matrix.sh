@@ -168,4 +168,21 @@ rm "$work/long/matrix.csv"
 if "$cli" matrix "$work/long.ini" --out "$work/long" --gather > "$work/gather.log" 2>&1; then fail "gather passed a failing expectation"; fi
 grep -q "5/5 cells completed, 0 failed; 5/10 expectations hold" "$work/gather.log" || { cat "$work/gather.log"; fail "gather summary"; }
 [[ -s "$work/long/matrix.csv" ]] || fail "gather wrote no matrix.csv"
+# ---- a figure name no cell writes is warned about when the first cell completes
+cat > "$work/typo.ini" <<INI
+[matrix]
+scenario = $src/tests/data/small-layer.ini
+run.duration = 0.002
+
+[axis.g]
+driver.gamma = 0.1, 0.2
+
+[expect.typo]
+value = compaction.phi_fnal
+max = 1
+reason = a deliberate typo
+INI
+"$cli" matrix "$work/typo.ini" --out "$work/typo" -j 1 > "$work/typo.log" 2>&1 || true
+head -5 "$work/typo.log" | grep -q "warning: .*'compaction.phi_fnal' is not in the summary of main/g0.1 (closest: compaction.phi_final)" ||
+  { cat "$work/typo.log"; fail "no early warning for a figure no cell writes"; }
 echo "matrix CLI checks passed"

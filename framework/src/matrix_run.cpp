@@ -1296,6 +1296,35 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
                   << c.name << " " << rec.status << " in " << std::fixed << std::setprecision(1) << wall
                   << " s" << std::defaultfloat << (rec.error.empty() ? "" : ": " + rec.error) << std::endl;
         res = gather(m, f, plan, reg, threads);
+        // The first completed cell of a stage shows the figures its cells produce: a name that
+        // an expectation reads and this cell (matching its where) lacks is said now, not after
+        // hours of cells.
+        if (rec.status == "completed" && stage_done[c.stage] == 1) {
+          for (const auto& x : m.expectations) {
+            if (x.stage != c.stage) continue;
+            auto lookup = [&](const std::string& n) -> std::optional<ExprValue> {
+              if (auto v = m.axis_value(c, n)) return v;
+              if (auto p = res[i].params.find(n); p != res[i].params.end()) return p->second;
+              if (auto q = res[i].figures.find(n); q != res[i].figures.end()) return q->second;
+              return std::nullopt;
+            };
+            try {
+              if (!x.where.empty() && !x.where.truth(lookup)) continue;
+            } catch (const Error&) {
+              continue;
+            }
+            for (const Expression* e : {&x.value, &x.equals, &x.min, &x.max})
+              for (const auto& n : e->names()) {
+                if (lookup(n)) continue;
+                std::vector<std::string> have;
+                for (const auto& kv : res[i].figures) have.push_back(kv.first);
+                const std::string hint = closest_match(n, have);
+                std::cout << "matrix: warning: " << e->where() << ": '" << n << "' is not in the summary of "
+                          << c.stage << "/" << c.name << (hint.empty() ? "" : " (closest: " + hint + ")")
+                          << "; [expect." << x.name << "] will fail unless other cells write it" << std::endl;
+              }
+          }
+        }
         for (std::size_t b = 0; b < blocked.size(); ++b)
           if (blocked[b]) res[b].status = "blocked", res[b].error = blocked_why[b];
         write_results(m, f, res);
