@@ -36,6 +36,20 @@ cat "$work/crash.log"
 [[ $(status_of "$work/crash" hownone) == completed ]] || fail "hownone not completed"
 [[ $(status_of "$work/crash" howthrow) == failed ]] || fail "howthrow not failed"
 [[ $(status_of "$work/crash" howsegv) == crashed ]] || fail "howsegv not crashed"
+# a blow-up (the runtime guard) is a failed cell with its reason
+cat > "$work/blow.ini" <<INI
+[matrix]
+scenario = $src/tests/data/small-layer.ini
+run.duration = 0.005
+run.max_dt_ratio = 0.63
+
+[axis.dt]
+run.dt = 2.6e-7, 3.2e-6
+INI
+"$cli" matrix "$work/blow.ini" --out "$work/blow" > "$work/blow.log" 2>&1 || true
+[[ $(status_of "$work/blow" dt2.6e-7) == completed ]] || { cat "$work/blow.log"; fail "the stable step did not complete"; }
+[[ $(status_of "$work/blow" dt3.2e-6) == failed ]] || { cat "$work/blow.log"; fail "the blow-up is not a failed cell"; }
+grep -q "dt3.2e-6,.*blow-up at step" "$work/blow/matrix.csv" || fail "matrix.csv lacks the blow-up's reason"
 grep -q "howthrow failed in .*deliberate failure at t = " "$work/crash.log" || fail "no reason for the failed cell"
 grep -q "howsegv crashed in .*killed by SIGSEGV" "$work/crash.log" || fail "no reason for the crashed cell"
 grep -q "deliberate failure" "$work/crash/matrix.csv" || fail "matrix.csv lacks the error"

@@ -96,3 +96,31 @@ TEST_CASE("sediment: a small bed is deposited, settles and is saved", "[initiali
   CHECK(ymax < 0.075);
   CHECK(vmax < 0.05);
 }
+
+TEST_CASE("runtime guard: a blow-up stops the run naming step, time and grain, outputs kept",
+          "[cli][guard]") {
+  // dt = 0.61 t_c on the small layer: the contacts gain energy at every step (Verlet is stable
+  // only for omega dt < 2 on each contact, and the pairs' stiffness adds up in a packing).
+  const std::string dir = temp_dir("guard");
+  auto r = cli("run " + kSmall + " --set run.dt=3.2e-6 --set run.max_dt_ratio=0.63 --set run.duration=0.05 --out " +
+               dir + "/blow --quiet");
+  INFO(r.out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains("blow-up at step") && Contains("above [run] max_speed = 50 m/s") &&
+                        Contains("outputs up to then kept"));
+  CHECK_THAT(slurp(dir + "/blow/summary.json"), Contains("\"status\": \"failed at t = ") && Contains("blow-up at step"));
+  Csv c = read_csv(dir + "/blow/compaction.csv");
+  REQUIRE_FALSE(c.rows.empty());
+  CHECK(c.rows.back()[0] < 1e-3);  // stopped within a millisecond, not after 0.05 s at 8 m height
+  // non-finite state (gravity 1e300 overflows within a few steps)
+  auto g = cli("run " + kSmall + " --set run.gravity=1e300 --out " + dir + "/inf --quiet");
+  CHECK(g.status == 1);
+  CHECK_THAT(g.out, Contains("blow-up at step 16") && Contains("non-finite state"));
+  // the same step well below the limit runs: the guard does not fire on a healthy run
+  auto ok = cli("run " + kSmall + " --out " + dir + "/ok --quiet");
+  CHECK(ok.status == 0);
+  // an overdamped contact has no collision time: refused before anything runs
+  auto od = cli("check " + kSmall + " --set contact.gamma=1e7");
+  CHECK(od.status == 1);
+  CHECK_THAT(od.out, Contains("[contact] linear-spring-dashpot: no finite collision time") && Contains("overdamped"));
+}

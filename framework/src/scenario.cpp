@@ -33,6 +33,10 @@ const OptionSet& run_options() {
         .string("save_packing", "",
                 "Write the grains to this packing file after the run (relative to the run folder "
                 "unless absolute); empty = none")
+        .real("max_speed", 50.0, "m/s",
+              "A free grain faster than this stops the run as a blow-up (checked every 16 steps "
+              "with non-finite positions, velocities and pore pressures)",
+              Range::positive())
         .real("progress_interval", 10.0, "s", "Wall-clock seconds between progress lines",
               Range::positive());
     return o;

@@ -68,6 +68,7 @@ struct Simulation::Impl {
 
   Impl(const ResolvedScenario& s, const PluginRegistry& r, std::shared_ptr<spdlog::logger> l)
       : scenario(s), registry(r), log(std::move(l)), run(s.find("run")->params) {
+    max_speed2 = run.real("max_speed") * run.real("max_speed");
     sinks = std::make_shared<spdlog::sinks::dist_sink_mt>();
     for (auto& sink : log->sinks()) sinks->add_sink(sink);
   }
@@ -89,6 +90,43 @@ struct Simulation::Impl {
     solid_ready = true;
   }
 
+  // The runtime guard: a blow-up (non-finite state, a grain faster than [run] max_speed, a
+  // non-finite pore pressure) stops the run naming step, time and grain or cell, instead of
+  // "completing" with a layer 8 m high. Cheap: every 16 steps, one pass over the free grains.
+  double max_speed2 = 0;
+  void guard() const {
+    if (world.step % 16 != 0) return;
+    const World& w = world;
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      if (w.kind[i] != GrainKind::Free) continue;
+      const double v2 = w.vx[i] * w.vx[i] + w.vy[i] * w.vy[i];
+      const bool finite = std::isfinite(w.x[i]) && std::isfinite(w.y[i]) && std::isfinite(v2) &&
+                          std::isfinite(w.omega[i]);
+      if (finite && v2 <= max_speed2) continue;
+      std::ostringstream m;
+      m.precision(4);
+      m << "blow-up at step " << w.step << ", t = " << w.time << " s: grain " << w.id[i] << " at (x, y) = ("
+        << w.x[i] << ", " << w.y[i] << ") m ";
+      if (finite)
+        m << "moves at " << std::sqrt(v2) << " m/s, above [run] max_speed = " << std::sqrt(max_speed2)
+          << " m/s (the time step or a force is unstable; `liquefy check` prints dt/t_c)";
+      else
+        m << "has a non-finite state (v = (" << w.vx[i] << ", " << w.vy[i] << ") m/s, omega = " << w.omega[i]
+          << " 1/s)";
+      throw Error(m.str());
+    }
+    if (fluid && fluid->has_grid()) {
+      const auto& p = fluid->pressure();
+      for (std::size_t c = 0; c < p.size(); ++c)
+        if (!std::isfinite(p[c])) {
+          std::ostringstream m;
+          m << "blow-up at step " << w.step << ", t = " << w.time << " s: pore pressure P' = " << p[c]
+            << " in fluid cell " << c;
+          throw Error(m.str());
+        }
+    }
+  }
+
   // One velocity-Verlet step; wall kinematics from the driver (or an initializer's motion).
   template <class Walls>
   void step(Walls&& walls, bool with_fluid) {
@@ -103,6 +141,7 @@ struct Simulation::Impl {
     solid->second_half(world, dt);
     world.time += dt;
     ++world.step;
+    guard();
   }
 };
 
@@ -153,6 +192,14 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
     // The shortest collision: two of the smallest free grains (a wall counts as infinite mass,
     // which lengthens the contact).
     F.collision_time = I.law->collision_time(0.5 * F.m_min, 0.5 * F.r_min);
+    if (!(std::isfinite(F.collision_time) && F.collision_time > 0)) {
+      std::ostringstream m;
+      m << "[contact] " << s.find("contact")->plugin->manifest->name
+        << ": no finite collision time for the two smallest grains (m_eff = " << 0.5 * F.m_min
+        << " kg, r_eff = " << 0.5 * F.r_min << " m): the contact is overdamped (lower its damping) "
+        << "or has no stiffness, and no stable time step follows from it";
+      throw Error(m.str());
+    }
     F.dt = F.dt_auto ? I.run.real("dt_factor") * I.law->stiffness_time(F.m_min, F.r_min)
                      : I.run.real("dt");
     F.dt_ratio = F.dt / F.collision_time;
