@@ -198,6 +198,9 @@ TEST_CASE("matrix files: bad input is refused naming file, line and key", "[matr
   CHECK_THAT(error_of(kHead + "[axis.a]\ndriver.gamma = range(1, 1000, 1)\n[axis.b]\ndriver.start = range(1, 1000, 1)\n"),
              Contains("more than 100000 cells"));
   CHECK_THAT(error_of(kHead + "[axis.t]\nrun.title = \"a, b\", c\n"), Contains("quotes are not part of the syntax"));
+  CHECK_THAT(error_of(kHead + "[expect.x]\noutcome = crash\nreason = r\n"), Contains("outcome = crash: expected completed or failed"));
+  CHECK_THAT(error_of(kHead + "[expect.x]\noutcome = failed\nvalue = a\nreason = r\n"), Contains("it takes no value"));
+  CHECK_THAT(error_of(kHead + "[expect.x]\nvalue = a\nmin = 0\nmessage = m\nreason = r\n"), Contains("message belongs to outcome = failed"));
   Matrix semi = load_matrix(matrix_file("semi", kHead + "[axis.d]\ndiagnostic.probes.depths = 0.07,0.14; 0.05,0.1\n"));
   REQUIRE(semi.cells.size() == 2);
   CHECK(semi.axes[0].values[0][0].text == "0.07,0.14");

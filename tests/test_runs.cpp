@@ -119,6 +119,15 @@ TEST_CASE("runtime guard: a blow-up stops the run naming step, time and grain, o
   // the same step well below the limit runs: the guard does not fire on a healthy run
   auto ok = cli("run " + kSmall + " --out " + dir + "/ok --quiet");
   CHECK(ok.status == 0);
+  // the explicit pore-pressure step past its limit is refused at its first step (the operator's
+  // largest eigenvalue; check's phi0 estimate is lower) unless allow_unstable asks to see it fail
+  const std::string ex = std::string(LIQUEFY_SOURCE_DIR) + "/scenarios/verification/explicit-dpp.ini";
+  auto eu = cli("run " + ex + " --set run.dt=2.8e-7 --set run.duration=0.001 --out " + dir + "/euler --quiet");
+  CHECK(eu.status == 1);
+  CHECK_THAT(eu.out, Contains("[fluid] integrator = euler") && Contains("> 0.25") && Contains("the explicit step is unstable"));
+  auto eu2 = cli("check " + ex + " --set fluid.every=3");
+  CHECK(eu2.status == 1);
+  CHECK_THAT(eu2.out, Contains("euler needs r = D dt_c / h^2 <= 0.25, here 0.33"));
   // an overdamped contact has no collision time: refused before anything runs
   auto od = cli("check " + kSmall + " --set contact.gamma=1e7");
   CHECK(od.status == 1);

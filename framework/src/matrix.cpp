@@ -519,6 +519,8 @@ Matrix load_matrix(const fs::path& file) {
         else if (e.key == "along") x.along = e.value;
         else if (e.key == "direction") x.direction = e.value;
         else if (e.key == "reason") x.reason = e.value;
+        else if (e.key == "outcome") x.outcome = e.value;
+        else if (e.key == "message") x.message = e.value;
         else if (e.key == "rel_tol") x.rel_tol = parse_real(e.value, at(e.line), w + e.key);
         else if (e.key == "abs_tol") x.abs_tol = parse_real(e.value, at(e.line), w + e.key);
         else if (e.key == "exponent") x.exponent = parse_real(e.value, at(e.line), w + e.key);
@@ -529,11 +531,23 @@ Matrix load_matrix(const fs::path& file) {
           unknown_setting(at(e.line), sec.name, e.key,
                           {"value", "kind", "where", "equals", "rel_tol", "abs_tol", "min", "max",
                            "aggregate", "along", "exponent", "direction", "at", "below_max",
-                           "above_min", "stage", "reason"});
+                           "above_min", "stage", "reason", "outcome", "message"});
         if ((e.key == "rel_tol" || e.key == "abs_tol") && parse_real(e.value, at(e.line), w + e.key) < 0)
           throw Error(where + " = " + e.value + ": expected a tolerance >= 0");
       }
       const std::string here = at(sec.line) + ": " + w;
+      if (x.outcome != "completed" && x.outcome != "failed")
+        throw Error(here + "outcome = " + x.outcome + ": expected completed or failed");
+      if (x.outcome == "failed") {
+        if (x.kind != "cell" || !x.value.empty() || !x.equals.empty() || !x.min.empty() || !x.max.empty())
+          throw Error(here + "outcome = failed checks that cells fail (with 'message' in their error): "
+                             "it takes no value, bounds or kind");
+        if (x.reason.empty()) throw Error(here + "needs 'reason = ...': why these cells must fail");
+        if (x.aggregate.empty()) x.aggregate = "each";
+        m.expectations.push_back(std::move(x));
+        continue;
+      }
+      if (!x.message.empty()) throw Error(here + "message belongs to outcome = failed");
       if (x.value.empty()) throw Error(here + "needs 'value = EXPR' (the figure it checks)");
       if (x.reason.empty())
         throw Error(here + "needs 'reason = ...': why this value and this tolerance");

@@ -696,6 +696,18 @@ std::vector<ExpectationRow> evaluate_expectations(const Matrix& m,
       v = aggregate(vals, x.aggregate);
       return true;
     };
+    if (x.outcome == "failed") {
+      for (std::size_t i : cells) {
+        const auto& r = results[i];
+        ExpectationRow row{x.name, m.cells[i].name, r.status, "failed" + (x.message.empty() ? "" : " (" + x.message + ")"),
+                           false, r.error};
+        row.pass = (r.status == "failed" || r.status == "crashed") &&
+                   (x.message.empty() || r.error.find(x.message) != std::string::npos);
+        if (r.status == "completed") row.detail = "completed, but must fail";
+        rows.push_back(row);
+      }
+      continue;
+    }
     if (x.kind == "cell") {
       for (const auto& key : order) {
         const auto& members = groups[key];
@@ -826,6 +838,25 @@ std::vector<ExpectationRow> evaluate_expectations(const Matrix& m,
   }
   return rows;
 }
+
+namespace {
+// Cells that an `outcome = failed` expectation asks to fail, and that did: not a failure of the
+// matrix (the stability tests' unstable side).
+std::size_t expected_failures(const Matrix& m, const std::vector<ExpectationRow>& rows,
+                              const std::vector<CellResult>& res) {
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < m.cells.size(); ++i) {
+    if (res[i].status == "completed") continue;
+    n += std::any_of(m.expectations.begin(), m.expectations.end(), [&](const Expectation& x) {
+      return x.outcome == "failed" && x.stage == m.cells[i].stage &&
+             std::any_of(rows.begin(), rows.end(), [&](const ExpectationRow& r) {
+               return r.expectation == x.name && r.subject == m.cells[i].name && r.pass;
+             });
+    });
+  }
+  return n;
+}
+}  // namespace
 
 std::string format_expectations(const std::vector<ExpectationRow>& rows) {
   std::size_t w[4] = {11, 7, 5, 8};
@@ -1014,7 +1045,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     std::cout << "matrix: " << done << "/" << res.size() << " cells completed, " << failed
               << " failed; " << rows.size() - bad << "/" << rows.size()
               << " expectations hold; results in " << (out / "matrix.csv").string() << "\n";
-    return done == res.size() && bad == 0 ? 0 : 1;
+    return done + expected_failures(m, rows, res) == res.size() && bad == 0 ? 0 : 1;
   }
 
   // ---- the local runner and the SLURM submitter: one at a time per folder
@@ -1365,7 +1396,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
             << " expectations hold; " << std::fixed << std::setprecision(1) << wall << " s; results in "
             << (out / "matrix.csv").string() << std::endl;
   if (g_stop) return 130;
-  return done == res.size() && bad == 0 ? 0 : 1;
+  return done + expected_failures(m, rows, res) == res.size() && bad == 0 ? 0 : 1;
 }
 
 }  // namespace liquefy

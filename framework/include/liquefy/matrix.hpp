@@ -70,6 +70,8 @@ struct Expectation {
   std::string along;               // axis name (relations)
   std::string direction;           // monotonic: increasing | decreasing
   std::string reason;
+  std::string outcome = "completed";  // failed: the cells must fail (stability tests), with
+  std::string message;                // this text in their error when given
   Expression value, where, equals, min, max;
   std::optional<double> rel_tol, abs_tol, exponent, at, below_max, above_min;
   Origin origin;

@@ -8,9 +8,17 @@
 // coupling step; between samples it is linear in time (continuous right-hand side), and CVODE
 // stops exactly at each coupling time (CVodeSetStopTime). `restart = true` holds it constant
 // instead and re-initialises CVODE at each coupling step (docs/user-guide.md).
+// `integrator = euler` replaces CVODE by one forward-Euler step per coupling interval dt_c (the
+// choice of several peer codes): stable only while r = dt_c |lambda_max| / 8 <= 1/4, lambda_max
+// the largest eigenvalue of L / (phi beta) (D dt_c / h^2 on a uniform grid, D = kappa /
+// (eta phi beta)); `check` (from phi0) and the run (every 100 coupling steps)
+// refuse a larger r unless `allow_unstable = true` (the stability tests, which show the failure).
 // Parameters: the common fluid keys, rtol [1], atol [Pa], max_steps, initial_pressure [Pa],
-// restart.
+// restart, integrator, allow_unstable.
 #include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <sstream>
 
 #include "liquefy/grid_fluid.hpp"
 #include "liquefy/output.hpp"
@@ -25,7 +33,8 @@ class Dpp final : public GridFluid {
   Dpp(const Params& p, const PluginContext& ctx)
       : GridFluid(p, ctx.log, "dpp"), rtol_(p.real("rtol")), atol_(p.real("atol")),
         max_steps_(p.integer("max_steps")), p_init_(p.real("initial_pressure")),
-        restart_(p.boolean("restart")) {}
+        restart_(p.boolean("restart")), euler_(p.string("integrator") == "euler"),
+        allow_unstable_(p.boolean("allow_unstable")), h_opt_(p.real("spacing")), opts_(p) {}
 
   void setup(World& w, const PermeabilityLaw* perm) override {
     GridFluid::setup(w, perm);
@@ -36,8 +45,33 @@ class Dpp final : public GridFluid {
     p_ = solver_->pressure();
   }
 
+  std::string check_report(const FluidCheckInput& in) const override {
+    std::string r = GridFluid::check_report(in);
+    if (!euler_ || in.permeability == nullptr) return r;
+    // The layer's estimate (phi0, kappa0); the run checks the real field at every step.
+    const double phi0 = in.porosity > 0 ? in.porosity : (in.r_mean > 0 ? 0.434 : 1.0);
+    const double k0 = in.porosity > 0 && in.r_mean > 0 ? in.permeability->at(in.porosity, in.r_mean * in.r_mean)
+                                                       : in.permeability->kappa0();
+    const double h = h_opt_ > 0 ? h_opt_ : 4 * in.r_mean;
+    const double number = k0 / (eta_ * phi0 * beta_) * in.dt * static_cast<double>(in.every) / (h * h);
+    std::ostringstream o;
+    o.precision(4);
+    o << "  explicit      forward Euler, r = D dt_c / h^2 = " << number
+      << " at the layer's phi0 (stable up to 0.25; the loose cells near the surface raise it, 2.2x "
+         "on the small test layer, and the run checks the real operator every 100 coupling steps)\n";
+    if (number > 0.25 && !allow_unstable_)
+      opts_.fail("integrator", "euler needs r = D dt_c / h^2 <= 0.25, here " + std::to_string(number) +
+                                     ": lower [fluid] every or [run] dt, or use integrator = cvode "
+                                     "(allow_unstable = true runs it anyway, to see the failure)");
+    return r + o.str();
+  }
+
   void summarize(Summary& s) const override {
     GridFluid::summarize(s);
+    if (euler_) {
+      s.set("fluid.euler.max_r", max_r_);
+      return;
+    }
     const auto& st = solver_->stats();
     s.set("fluid.cvode.advances", static_cast<long long>(st.advances));
     s.set("fluid.cvode.steps", static_cast<long long>(st.steps));
@@ -50,6 +84,33 @@ class Dpp final : public GridFluid {
  protected:
   void solve(double t, double dt) override {
     solver_->set_coefficients(grid_.phi(), kappa());
+    if (euler_) {
+      // One forward-Euler step: P += dt (L(P) - S) / (phi beta), after the stability number.
+      const FvOperator& op = solver_->op();
+      const auto& st = solver_->storage();
+      const std::vector<double>& s = source();
+      // Stability: forward Euler on dP/dt = M P (M = L / phi beta, similar to a symmetric
+      // negative matrix) is stable while dt |lambda_max(M)| <= 2. r = dt |lambda_max| / 8 is
+      // D dt / h^2 on a uniform grid (limit 1/4). lambda_max by power iteration, at the first
+      // step and every 100 coupling steps (the field moves slowly); Gershgorin in between would
+      // refuse stable runs (it overestimates near the loose surface).
+      if (euler_steps_++ % 100 == 0) {
+        lambda_ = largest_eigenvalue(op, st);
+        const double r = dt * lambda_ / 8;
+        max_r_ = std::max(max_r_, r);
+        if (r > 0.25 && !allow_unstable_) {
+          std::ostringstream m;
+          m << "integrator = euler: r = dt_c |lambda_max| / 8 = " << r << " > 0.25 at t = " << t
+            << " s (D dt_c / h^2 on a uniform grid): the explicit step is unstable; lower [fluid] every "
+               "or [run] dt, or use integrator = cvode";
+          opts_.fail("integrator", m.str());
+        }
+      }
+      lp_.resize(grid_.size());
+      op.apply(grid_, p_.data(), lp_.data());
+      for (std::size_t k = 0; k < grid_.size(); ++k) p_[k] += dt * (lp_[k] - s[k]) / st[k];
+      return;
+    }
     solver_->set_source(source());
     solver_->advance(t - dt, t);
     p_ = solver_->pressure();
@@ -60,7 +121,36 @@ class Dpp final : public GridFluid {
   double rtol_, atol_;
   long max_steps_;
   double p_init_;
-  bool restart_;
+  bool restart_, euler_, allow_unstable_;
+  double h_opt_;
+  Params opts_;
+  double max_r_ = 0, lambda_ = 0;
+  long euler_steps_ = 0;
+  std::vector<double> lp_, v_, w_;
+
+  // |lambda_max| of L / (phi beta) by power iteration from a checkerboard (the mode that goes
+  // unstable first), 200 iterations: 2 % or better on the grids of these scenes.
+  double largest_eigenvalue(const FvOperator& op, const std::vector<double>& st) {
+    const std::size_t n = grid_.size();
+    v_.resize(n);
+    w_.resize(n);
+    for (std::size_t k = 0; k < n; ++k)
+      v_[k] = ((k % grid_.nx() + k / grid_.nx()) % 2 ? 1.0 : -1.0) * (1.0 + 1e-3 * static_cast<double>(k % 7));
+    double lambda = 0;
+    for (int it = 0; it < 200; ++it) {
+      op.apply(grid_, v_.data(), w_.data());
+      double num = 0, den = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        w_[k] /= st[k];
+        num += w_[k] * w_[k];
+        den += v_[k] * v_[k];
+      }
+      lambda = std::sqrt(num / den);
+      const double inv = 1.0 / std::sqrt(num);
+      for (std::size_t k = 0; k < n; ++k) v_[k] = w_[k] * inv;
+    }
+    return lambda;
+  }
   std::unique_ptr<PressureDiffusion> solver_;
 };
 
@@ -72,6 +162,12 @@ void declare(OptionSet& o) {
       .real("atol", 1.0, "Pa", "CVODE absolute tolerance (P' reaches ~ 3e3 Pa)", Range::positive())
       .integer("max_steps", 5000, "CVODE steps allowed per coupling interval", Range::at_least(1))
       .real("initial_pressure", 0.0, "Pa", "Uniform P' at t = 0 (verification runs)")
+      .string("integrator", "cvode",
+              "cvode: implicit BDF with error control (default); euler: one explicit forward-Euler "
+              "step per coupling interval, stable for D dt_c / h^2 <= 1/4",
+              {"cvode", "euler"})
+      .boolean("allow_unstable", false,
+               "Run integrator = euler past its stability limit (stability tests: to see it fail)")
       .boolean("restart", false,
                "Hold the source constant over each coupling interval and restart CVODE at every "
                "coupling step (exact for that source, slower); default: the source is linear "
