@@ -38,13 +38,7 @@ namespace {
 constexpr std::size_t npos = static_cast<std::size_t>(-1);
 using Clock = std::chrono::steady_clock;
 
-std::string hms(double seconds) {
-  if (!std::isfinite(seconds) || seconds < 0) return "--:--:--";
-  long s = std::lround(seconds);
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%02ld:%02ld:%02ld", s / 3600, (s / 60) % 60, s % 60);
-  return buf;
-}
+std::string hms(double seconds) { return format_hms(seconds); }
 
 std::uint64_t fnv1a(const std::string& s, std::uint64_t h = 1469598103934665603ull) {
   for (unsigned char c : s) {

@@ -1,6 +1,7 @@
 #include "liquefy/output.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <iomanip>
 #include <sstream>
@@ -231,6 +232,14 @@ void write_packing(const fs::path& file, const World& w, const std::vector<std::
     if (!out) throw Error(file.string() + ": write failed");
   }
   fs::rename(tmp, file);
+}
+
+std::string format_hms(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "--:--:--";
+  long s = std::lround(seconds);
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%02ld:%02ld:%02ld", s / 3600, (s / 60) % 60, s % 60);
+  return buf;
 }
 
 }  // namespace liquefy

@@ -25,13 +25,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-std::string hms(double seconds) {
-  if (!std::isfinite(seconds) || seconds < 0) return "--:--:--";
-  long s = std::lround(seconds);
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%02ld:%02ld:%02ld", s / 3600, (s / 60) % 60, s % 60);
-  return buf;
-}
+std::string hms(double seconds) { return format_hms(seconds); }
 
 }  // namespace
 

@@ -60,6 +60,9 @@ struct Packing {
   std::vector<std::string> comments;
 };
 Packing read_packing(const std::filesystem::path& file);
+
+// Seconds as HH:MM:SS for progress lines ("--:--:--" when unknown or negative).
+std::string format_hms(double seconds);
 void write_packing(const std::filesystem::path& file, const struct World& w,
                    const std::vector<std::string>& comments);
 
