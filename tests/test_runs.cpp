@@ -128,6 +128,14 @@ TEST_CASE("runtime guard: a blow-up stops the run naming step, time and grain, o
   auto eu2 = cli("check " + ex + " --set fluid.every=3");
   CHECK(eu2.status == 1);
   CHECK_THAT(eu2.out, Contains("euler needs r = D dt_c / h^2 <= 0.25, here 0.33"));
+  // the coupling interval past the grains' Darcy relaxation time: refused, or run on request
+  const std::string small_dpp = data("run-small.ini");
+  auto cp = cli("check " + small_dpp + " --set fluid.every=4000");
+  CHECK(cp.status == 1);
+  CHECK_THAT(cp.out, Contains("[fluid] every = 4000") && Contains("Darcy relaxation time"));
+  auto cp2 = cli("check " + small_dpp + " --set fluid.every=4000 --set fluid.allow_unstable=true");
+  CHECK(cp2.status == 0);
+  CHECK_THAT(cp2.out, Contains("unstable, run anyway (allow_unstable = true)"));
   // an overdamped contact has no collision time: refused before anything runs
   auto od = cli("check " + kSmall + " --set contact.gamma=1e7");
   CHECK(od.status == 1);

@@ -18,6 +18,10 @@ void GridFluid::declare_common(OptionSet& o) {
       .real("level", 0.0, "m", "Fluid level; <= 0 puts it at the initial top of the grains")
       .real("spacing", 0.0, "m", "Grid spacing; 0 = 2 mean grain diameters (the paper's)",
             Range::non_negative())
+      .boolean("allow_unstable", false,
+               "Run past a stability limit that check would refuse (the coupling interval against "
+               "the grains' Darcy relaxation time; dpp's explicit step): stability tests, to see "
+               "the failure")
       .real("phi_c", 0.429, "1",
             "Porosity after compaction, for the predicted front speed (Eq. 25) in check/summary",
             Range::fraction_open());
@@ -26,7 +30,9 @@ void GridFluid::declare_common(OptionSet& o) {
 GridFluid::GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::string name)
     : beta_(p.real("beta")), eta_(p.real("eta")), log_(std::move(log)), params_(p),
       name_(std::move(name)), rho_f_(p.real("rho_f")), level_(p.real("level")),
-      spacing_(p.real("spacing")), phi_c_(p.real("phi_c")) {}
+      spacing_(p.real("spacing")), phi_c_(p.real("phi_c")) {
+  allow_unstable_ = p.boolean("allow_unstable");
+}
 
 GridFluid::~GridFluid() = default;
 
@@ -123,7 +129,10 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
     << "would need <= 0.25; CVODE's BDF is implicit)\n";
   o << "  coupling      every " << in.every << " steps = " << dtc << " s; Darcy relaxation "
     << "time of a grain " << tau << " s\n";
-  if (grains && dtc > tau) {
+  if (grains && dtc > tau && allow_unstable_) {
+    o << "  WARNING       coupling interval " << dtc << " s exceeds the grains' Darcy relaxation time "
+      << tau << " s: unstable, run anyway (allow_unstable = true)\n";
+  } else if (grains && dtc > tau) {
     // The drag relaxes a grain's velocity on tau; an explicit (lagged) coupling over a longer
     // interval overshoots and grows (forward Euler on the relaxation is unstable above 2 tau).
     std::ostringstream m;

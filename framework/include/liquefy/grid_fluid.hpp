@@ -52,6 +52,7 @@ class GridFluid : public FluidModel {
   std::vector<double> p_;
   FluidGrid grid_;
   double beta_, eta_;
+  bool allow_unstable_ = false;  // [fluid] allow_unstable: run past a stability limit
   std::shared_ptr<spdlog::logger> log_;
 
  private:

@@ -34,7 +34,7 @@ class Dpp final : public GridFluid {
       : GridFluid(p, ctx.log, "dpp"), rtol_(p.real("rtol")), atol_(p.real("atol")),
         max_steps_(p.integer("max_steps")), p_init_(p.real("initial_pressure")),
         restart_(p.boolean("restart")), euler_(p.string("integrator") == "euler"),
-        allow_unstable_(p.boolean("allow_unstable")), h_opt_(p.real("spacing")), opts_(p) {}
+        h_opt_(p.real("spacing")), opts_(p) {}
 
   void setup(World& w, const PermeabilityLaw* perm) override {
     GridFluid::setup(w, perm);
@@ -121,7 +121,7 @@ class Dpp final : public GridFluid {
   double rtol_, atol_;
   long max_steps_;
   double p_init_;
-  bool restart_, euler_, allow_unstable_;
+  bool restart_, euler_;
   double h_opt_;
   Params opts_;
   double max_r_ = 0, lambda_ = 0;
@@ -166,8 +166,6 @@ void declare(OptionSet& o) {
               "cvode: implicit BDF with error control (default); euler: one explicit forward-Euler "
               "step per coupling interval, stable for D dt_c / h^2 <= 1/4",
               {"cvode", "euler"})
-      .boolean("allow_unstable", false,
-               "Run integrator = euler past its stability limit (stability tests: to see it fail)")
       .boolean("restart", false,
                "Hold the source constant over each coupling interval and restart CVODE at every "
                "coupling step (exact for that source, slower); default: the source is linear "
