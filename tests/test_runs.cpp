@@ -136,6 +136,22 @@ TEST_CASE("runtime guard: a blow-up stops the run naming step, time and grain, o
   auto cp2 = cli("check " + small_dpp + " --set fluid.every=4000 --set fluid.allow_unstable=true");
   CHECK(cp2.status == 0);
   CHECK_THAT(cp2.out, Contains("unstable, run anyway (allow_unstable = true)"));
+  // non-finite reals, unreachable step counts and an empty --out: refused naming the key
+  for (const char* s : {"run.duration=inf", "contact.kn=inf", "driver.gamma=nan"}) {
+    auto b = cli("check " + kSmall + " --set " + s);
+    INFO(s << ": " << b.out);
+    CHECK(b.status == 1);
+    CHECK_THAT(b.out, Contains("expected a finite real number"));
+  }
+  for (const char* s : {"run.duration=1e300", "run.dt=1e-300", "contact.kn=1e300"}) {
+    auto b = cli("check " + kSmall + " --set " + s);
+    INFO(s << ": " << b.out);
+    CHECK(b.status == 1);
+    CHECK_THAT(b.out, Contains("[run] duration") && Contains("steps, more than 1e12"));
+  }
+  auto eo = cli("run " + kSmall + " --out ''");
+  CHECK(eo.status == 1);
+  CHECK_THAT(eo.out, Contains("--out needs a folder name"));
   // an overdamped contact has no collision time: refused before anything runs
   auto od = cli("check " + kSmall + " --set contact.gamma=1e7");
   CHECK(od.status == 1);

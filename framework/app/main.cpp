@@ -187,7 +187,10 @@ int main(int argc, char** argv) {
       RunRequest req;
       req.scenario = vm["scenario"].as<std::string>();
       if (vm.count("set")) req.sets = vm["set"].as<std::vector<std::string>>();
-      if (vm.count("out")) req.out = vm["out"].as<std::string>();
+      if (vm.count("out")) {
+        req.out = vm["out"].as<std::string>();
+        if (req.out.empty()) throw Error("--out needs a folder name (an empty one would mean the default, runs/NAME)");
+      }
       req.force = vm.count("force") > 0;
       req.quiet = vm.count("quiet") > 0;
       if (cmd == "check") {

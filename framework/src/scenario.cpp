@@ -1,6 +1,7 @@
 #include "liquefy/scenario.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <boost/program_options/parsers.hpp>
 #include <boost/program_options/variables_map.hpp>
 #include <fstream>
@@ -249,7 +250,10 @@ Params parse_section(const std::string& section, const OptionSet& options,
     }
     Value v;
     switch (spec.type) {
-      case OptionType::Real: v = vm[spec.name].as<double>(); break;
+      case OptionType::Real:
+        v = vm[spec.name].as<double>();
+        if (!std::isfinite(std::get<double>(v))) throw bad("a finite real number");
+        break;
       case OptionType::Integer: v = vm[spec.name].as<long long>(); break;
       case OptionType::Boolean: v = vm[spec.name].as<bool>(); break;
       case OptionType::String: v = vm[spec.name].as<std::string>(); break;

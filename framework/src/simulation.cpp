@@ -211,6 +211,13 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
     F.period = 1.0 / F.frequency;
   }
   F.duration = I.run.real("duration");
+  // A step count that no run could reach (or that overflows): a duration or a step far off.
+  if (!(F.duration / F.dt <= 1e12)) {
+    std::ostringstream m;
+    m << "duration " << F.duration << " s at dt = " << F.dt << " s is " << F.duration / F.dt
+      << " steps, more than 1e12 (years of wall time)" << (F.dt_auto ? "; the automatic dt follows [contact] from the stiffness" : "");
+    I.run.fail("duration", m.str());
+  }
   F.steps = static_cast<long long>(std::ceil(F.duration / F.dt - 1e-9));
   F.estimated_rate = kAssumedParticleStepsPerSecond;
   if (I.fluid) {
