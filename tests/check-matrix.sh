@@ -148,6 +148,9 @@ grep -q "exists and holds no matrix" "$work/notmine.log" || { cat "$work/notmine
 [[ -s "$work/notmine/main/gamma0.1/mydata.txt" ]] || fail "a user's file was deleted"
 if "$cli" matrix "$work/long.ini" --out "$work/long" --set run.duration=0.01 > "$work/trial.log" 2>&1; then fail "a trial replaced the study's cells"; fi
 grep -q "was made with no --set, not --set run.duration=0.01: a trial with other overrides needs its own --out" "$work/trial.log" || { cat "$work/trial.log"; fail "no trial message"; }
+"$cli" matrix "$work/long.ini" --out "$work/trial-ok" --set run.duration=0.002 > "$work/trial-ok.log" 2>&1 || true
+grep -q "5/5 cells completed" "$work/trial-ok.log" || { cat "$work/trial-ok.log"; fail "a trial in its own folder did not run"; }
+grep -q "^main,gamma0.1,completed,0.1,.*0.00200" "$work/trial-ok/matrix.csv" || fail "the trial's cells did not run its duration"
 if "$cli" matrix "$work/long.ini" --out "$work/trial" --set driver.gamma=0.5 > "$work/trial2.log" 2>&1; then fail "--set on a swept key accepted"; fi
 grep -q "driver.gamma is swept by \[axis.gamma\]" "$work/trial2.log" || { cat "$work/trial2.log"; fail "no swept-key message"; }
 
