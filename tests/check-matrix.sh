@@ -94,6 +94,12 @@ kill -9 -- "-$pid"
 wait "$pid" 2>/dev/null || true
 sleep 0.2
 done_cells=$(grep -l '"status": "completed"' "$work"/long/main/*/cell.json | xargs -n1 dirname | xargs -n1 basename)
+# the cell that was running when the runner died: its CSV has its header and ends at a row boundary
+for d in "$work"/long/main/*/; do
+  [[ -e "$d/cell.json" || ! -e "$d/compaction.csv" ]] && continue
+  head -1 "$d/compaction.csv" | grep -q "^t,phi," || fail "killed cell $d: compaction.csv without header"
+  [[ $(tail -c1 "$d/compaction.csv" | od -An -c | tr -d ' ') == '\n' ]] || fail "killed cell $d: compaction.csv ends mid-row"
+done
 declare -A stamp
 for c in $done_cells; do stamp[$c]=$(stat -c %Y.%y "$work/long/main/$c/cell.json"); done
 "$cli" matrix "$work/long.ini" --out "$work/long" -j 2 > "$work/long2.log" 2>&1 || true

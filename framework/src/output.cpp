@@ -15,6 +15,10 @@ namespace liquefy {
 
 TimeSeries::TimeSeries(fs::path file) : file_(std::move(file)) {}
 
+TimeSeries::~TimeSeries() {
+  if (out_.is_open() && !pending_.empty()) out_.write(pending_.data(), static_cast<std::streamsize>(pending_.size()));
+}
+
 void TimeSeries::columns(const std::vector<std::string>& names) {
   names_ = names;
   out_.open(file_);
@@ -22,6 +26,8 @@ void TimeSeries::columns(const std::vector<std::string>& names) {
   out_ << "t";
   for (const auto& n : names_) out_ << "," << n;
   out_ << "\n";
+  out_.flush();  // a run killed before its first flush still leaves a header
+  if (!out_) throw Error("cannot write " + file_.string() + " (disk full or removed?)");
 }
 
 void TimeSeries::row(double t, const std::vector<double>& values) {
@@ -29,14 +35,21 @@ void TimeSeries::row(double t, const std::vector<double>& values) {
   if (values.size() != names_.size())
     throw Error(file_.string() + ": row of " + std::to_string(values.size()) + " values for " +
                 std::to_string(names_.size()) + " columns");
-  out_ << std::setprecision(10) << t;
-  for (double v : values) out_ << "," << std::setprecision(10) << v;
-  out_ << "\n";
+  // Rows collect here and reach the file in whole-row chunks (at 64 KiB and at every flush):
+  // a run killed between two flushes leaves its CSVs ending at a row boundary.
+  std::ostringstream line;
+  line << std::setprecision(10) << t;
+  for (double v : values) line << "," << std::setprecision(10) << v;
+  line << "\n";
+  pending_ += line.str();
   ++rows_;
+  if (pending_.size() >= 65536) flush();
 }
 
 void TimeSeries::flush() {
   if (!out_.is_open()) return;
+  out_.write(pending_.data(), static_cast<std::streamsize>(pending_.size()));
+  pending_.clear();
   out_.flush();
   if (!out_) throw Error("cannot write " + file_.string() + " (disk full or removed?)");
 }

@@ -14,6 +14,9 @@ class TimeSeries {
  public:
   TimeSeries() = default;
   explicit TimeSeries(std::filesystem::path file);
+  TimeSeries(TimeSeries&&) = default;
+  TimeSeries& operator=(TimeSeries&&) = default;
+  ~TimeSeries();  // writes the rows not yet written (best effort: flush() reports failures)
   void columns(const std::vector<std::string>& names);  // once, at start
   void row(double t, const std::vector<double>& values);
   const std::vector<std::string>& names() const { return names_; }
@@ -24,6 +27,7 @@ class TimeSeries {
   std::filesystem::path file_;
   std::ofstream out_;
   std::vector<std::string> names_;
+  std::string pending_;  // whole rows not yet written
   std::size_t rows_ = 0;
 };
 
