@@ -221,3 +221,17 @@ TEST_CASE("run folders: never overwritten without --force, nothing written for b
   CHECK_THROWS(run_scenario(bad, registry()));
   CHECK_FALSE(fs::exists(dir + "/bad"));
 }
+
+TEST_CASE("sections without keys, a folder as base, a runaway grain count: refused with the line",
+          "[scenario][errors]") {
+  const std::string base = data("small-layer.ini");
+  auto f = write_scenario("emptysec", "extends = " + base + "\n[foo]\n");
+  CHECK_THROWS_WITH(resolve(f), Contains(f + ":2: unknown section [foo]"));
+  auto g = write_scenario("dotbase", "extends = .\n");
+  CHECK_THROWS_WITH(resolve(g), Contains(g + ":1: extends = .: not a scenario file"));
+  // a bare section the base has keeps the base's keys
+  auto h = write_scenario("barefluid", "extends = " + base + "\n[fluid]\n");
+  CHECK(resolve(h).find("fluid")->plugin != nullptr);
+  auto c = write_scenario("count", "extends = " + base + "\n[initializer]\nplugin = sediment\ncount = 1000000000\n");
+  CHECK_THROWS_WITH(resolve(c), Contains("[initializer] count = 1000000000: expected a value in [1, 1e+07]"));
+}

@@ -72,6 +72,7 @@ std::map<std::string, int> scan_lines(const fs::path& file, const std::string& t
         throw Error(file.string() + ":" + std::to_string(n) + ": malformed section header '" + s +
                     "' (expected [name])");
       section = trim(s.substr(1, s.size() - 2));
+      if (!lines.count("[" + section + "]")) lines["[" + section + "]"] = n;  // headers, for empty sections
       continue;
     }
     auto eq = s.find('=');
@@ -107,6 +108,7 @@ void load_into(const fs::path& file, RawScenario& out, std::vector<fs::path>& st
     throw Error(file.string() + ": " + e.what());
   }
   std::map<std::string, std::map<std::string, RawValue>> mine;
+  std::map<std::string, int> empty_line;
   std::vector<std::string> order;
   std::string base;
   for (const auto& opt : parsed.options) {
@@ -126,17 +128,30 @@ void load_into(const fs::path& file, RawScenario& out, std::vector<fs::path>& st
     if (!mine.count(section)) order.push_back(section);
     mine[section][key] = RawValue{value, Origin{file.string(), line}};
   }
-  // Sections without keys still count (e.g. a bare [diagnostic.x] is an error later).
+  // Sections without keys still count (a bare [foo] is an unknown section, a bare [fluid] needs
+  // its plugin), with the header's line.
+  for (const auto& [k, line] : lines) {
+    if (k.size() < 3 || k.front() != '[' || k.back() != ']') continue;
+    const std::string name = k.substr(1, k.size() - 2);
+    if (mine.count(name)) continue;
+    order.push_back(name);
+    mine[name];
+    empty_line[name] = line;
+  }
   if (!base.empty()) {
     fs::path bp = fs::path(base).is_absolute() ? fs::path(base) : file.parent_path() / base;
     if (!fs::exists(bp))
       throw Error(file.string() + ":" + std::to_string(lines["extends"]) + ": extends = " + base +
                   ": base scenario not found (looked for " + bp.string() + ")");
+    if (!fs::is_regular_file(bp))
+      throw Error(file.string() + ":" + std::to_string(lines["extends"]) + ": extends = " + base +
+                  ": not a scenario file (" + bp.string() + " is a folder or a device)");
     stack.push_back(canon);
     load_into(bp, out, stack);
     stack.pop_back();
   }
   out.chain.push_back(file);
+  for (const auto& [name, line] : empty_line) out.headers.emplace(name, Origin{file.string(), line});
   for (const auto& s : order) {
     if (!out.sections.count(s)) out.section_order.push_back(s);
     auto& dst = out.sections[s];
@@ -324,7 +339,7 @@ ResolvedScenario resolve_scenario(const RawScenario& raw, const PluginRegistry& 
                                           "driver", "initializer", "diagnostic"};
   for (const auto& name : raw.section_order) {
     const auto& values = raw.sections.at(name);
-    std::string where = values.empty() ? raw.file.string()
+    std::string where = values.empty() ? (raw.headers.count(name) ? raw.headers.at(name).describe() : raw.file.string())
                                        : values.begin()->second.origin.describe();
     if (name == "run") {
       if (values.count("plugin"))

@@ -93,7 +93,8 @@ struct Simulation::Impl {
     const World& w = world;
     for (std::size_t i = 0; i < w.size(); ++i) {
       if (w.kind[i] != GrainKind::Free) continue;
-      const double v2 = w.vx[i] * w.vx[i] + w.vy[i] * w.vy[i];
+      const double spin = w.omega[i] * w.r[i];  // surface speed of the spin
+      const double v2 = std::max(w.vx[i] * w.vx[i] + w.vy[i] * w.vy[i], spin * spin);
       const bool finite = std::isfinite(w.x[i]) && std::isfinite(w.y[i]) && std::isfinite(v2) &&
                           std::isfinite(w.omega[i]);
       if (finite && v2 <= max_speed2) continue;

@@ -27,6 +27,7 @@ struct RawScenario {
   // section -> key -> value, sections in first-seen order
   std::vector<std::string> section_order;
   std::map<std::string, std::map<std::string, RawValue>> sections;
+  std::map<std::string, Origin> headers;  // where sections without keys were opened
 };
 
 // Reads a file and its `extends` chain. Throws liquefy::Error for a missing file, a syntax

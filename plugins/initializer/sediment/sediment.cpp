@@ -142,7 +142,7 @@ class Sediment final : public Initializer {
 };
 
 void declare(OptionSet& o) {
-  o.integer("count", 2240, "Number of free grains", Range::at_least(1))
+  o.integer("count", 2240, "Number of free grains", Range::between(1, 10000000))
       .real("width", 0.8, "m", "Periodic width L", Range::positive())
       .real("d_min", 0.008, "m", "Smallest grain diameter", Range::positive())
       .real("d_max", 0.012, "m", "Largest grain diameter", Range::positive())
