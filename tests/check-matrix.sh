@@ -191,6 +191,16 @@ rm "$work/long/matrix.csv"
 if "$cli" matrix "$work/long.ini" --out "$work/long" --gather > "$work/gather.log" 2>&1; then fail "gather passed a failing expectation"; fi
 grep -q "5/5 cells completed, 0 failed; 5/10 expectations hold" "$work/gather.log" || { cat "$work/gather.log"; fail "gather summary"; }
 [[ -s "$work/long/matrix.csv" ]] || fail "gather wrote no matrix.csv"
+# ---- plain runs: a second run into the folder of a running one is refused, even with --force
+"$cli" run "$src/tests/data/small-layer.ini" --set run.duration=0.5 --out "$work/busy" --quiet > /dev/null 2>&1 &
+bpid=$!
+for _ in $(seq 1 100); do [[ -e "$work/busy/.run.lock" ]] && break; sleep 0.05; done
+if "$cli" run "$src/tests/data/small-layer.ini" --out "$work/busy" --force --quiet > "$work/busy.log" 2>&1; then fail "a second run took a running run's folder"; fi
+grep -q "is in use by a running run" "$work/busy.log" || { cat "$work/busy.log"; fail "no message for a busy run folder"; }
+kill -9 "$bpid" 2>/dev/null || true
+wait "$bpid" 2>/dev/null || true
+"$cli" run "$src/tests/data/small-layer.ini" --out "$work/busy" --force --quiet || fail "--force after the run ended"
+
 # ---- a figure name no cell writes is warned about when the first cell completes
 cat > "$work/typo.ini" <<INI
 [matrix]

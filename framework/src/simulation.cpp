@@ -5,6 +5,10 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -509,10 +513,24 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
   if (quiet) log->set_level(spdlog::level::warn);
   Simulation sim(resolved, registry, log);  // validates everything before the folder exists
 
+  // One run per folder: a second run, even with --force, never replaces or mixes into a folder
+  // that a running run holds (flock on RUN/.run.lock, released when that process ends).
+  auto lock_folder = [&](bool create) {
+    const fs::path lf = out / ".run.lock";
+    const int fd = ::open(lf.c_str(), O_RDWR | (create ? O_CREAT : 0) | O_CLOEXEC, 0644);
+    if (fd < 0) return -1;
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      ::close(fd);
+      throw Error("run folder " + out.string() + " is in use by a running run; wait for it or use --out DIR");
+    }
+    return fd;
+  };
   if (fs::exists(out)) {
     if (!force)
       throw Error("run folder " + out.string() +
                   " exists; pass --force to replace it or --out DIR to write elsewhere");
+    const int probe = lock_folder(false);
+    if (probe >= 0) ::close(probe);
     std::error_code rec;
     fs::remove_all(out, rec);
     if (rec) throw Error("cannot replace the run folder " + out.string() + ": " + rec.message());
@@ -522,6 +540,12 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
   if (ec)
     throw Error("cannot create the run folder " + out.string() + ": " + ec.message() +
                 " (choose another with --out DIR)");
+  struct Held {
+    int fd;
+    ~Held() {
+      if (fd >= 0) ::close(fd);
+    }
+  } held{lock_folder(true)};
   {
     std::ofstream ini(out / "resolved.ini");
     ini << resolved.to_ini();
