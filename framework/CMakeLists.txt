@@ -1,6 +1,6 @@
 add_library(liquefy_core SHARED
   src/options.cpp src/scenario.cpp src/registry.cpp src/world.cpp src/output.cpp
-  src/simulation.cpp src/measure.cpp src/expression.cpp src/matrix.cpp src/matrix_run.cpp)
+  src/simulation.cpp src/measure.cpp src/expression.cpp src/matrix.cpp src/matrix_run.cpp src/file_lock.cpp)
 
 # Pore-fluid numerics shared by the fluid plugins and the tests (SUNDIALS CVODE, Eigen).
 add_library(liquefy_fluid SHARED src/fluid_grid.cpp src/pressure.cpp src/grid_fluid.cpp

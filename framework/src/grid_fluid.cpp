@@ -85,23 +85,34 @@ void GridFluid::update(World& w, double t, double dt) {
   grid_.apply_forces(w, gx_, gy_, &buoy_);
 }
 
+GridFluid::CheckState GridFluid::check_state(const FluidCheckInput& in) const {
+  CheckState c;
+  c.grains = in.r_mean > 0;  // false: a fluid column without free grains (phi = 1)
+  c.assumed_phi0 = in.porosity <= 0 && c.grains;
+  c.phi0 = in.porosity > 0 ? in.porosity : (c.grains ? 0.434 : 1.0);
+  // kappa0 of the theory: the law at the initial porosity and the mean radius squared (the
+  // law's own reference point, e.g. Kozeny-Carman's phi0 option, may differ from the packing).
+  c.kappa0 = in.permeability ? (in.porosity > 0 && in.r_mean > 0
+                                    ? in.permeability->at(in.porosity, in.r_mean * in.r_mean)
+                                    : in.permeability->kappa0())
+                             : 0.0;
+  c.D = c.kappa0 / (beta_ * eta_ * c.phi0);
+  c.dx = spacing_ > 0 ? spacing_ : 4 * in.r_mean;
+  c.dtc = in.dt * static_cast<double>(in.every);
+  return c;
+}
+
 std::string GridFluid::check_report(const FluidCheckInput& in) const {
   std::ostringstream o;
   o.precision(4);
-  const bool grains = in.r_mean > 0;  // false: a fluid column without free grains (phi = 1)
-  const double phi0 = in.porosity > 0 ? in.porosity : (grains ? 0.434 : 1.0);
-  // kappa0 of the theory: the law at the initial porosity and the mean radius squared (the
-  // law's own reference point, e.g. Kozeny-Carman's phi0 option, may differ from the packing).
-  const double k0 = in.permeability
-                        ? (in.porosity > 0 && in.r_mean > 0
-                               ? in.permeability->at(in.porosity, in.r_mean * in.r_mean)
-                               : in.permeability->kappa0())
-                        : 0.0;
+  const CheckState cs = check_state(in);
+  const bool grains = cs.grains;
+  const double phi0 = cs.phi0, k0 = cs.kappa0;
   if (k0 <= 0) return "fluid           (no permeability law)\n";
-  const double D = k0 / (beta_ * eta_ * phi0);
+  const double D = cs.D;
   const double h = in.height;
-  const double dx = spacing_ > 0 ? spacing_ : 4 * in.r_mean;
-  const double dtc = in.dt * static_cast<double>(in.every);
+  const double dx = cs.dx;
+  const double dtc = cs.dtc;
   const double grad_sigma0 = (1 - phi0) * (in.rho_s - rho_f_) * in.gravity;  // Eq. 6
   const double usy = k0 / eta_ * grad_sigma0;                               // Eq. 22
   // Eq. 25, u_front = (phi0 - 1)/(phi0 - phi_c) u_sy with u_sy < 0 (down): upward, > 0
@@ -110,7 +121,7 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   o << "fluid           " << name_ << ", " << in.permeability->describe() << "\n";
   o << "  kappa0        " << k0 << " m^2 (the law at the layer's phi0)\n";
   o << "  D             " << D << " m^2/s (kappa0 / (beta eta phi0), phi0 = " << phi0
-    << (in.porosity > 0 || !grains ? "" : " assumed") << ")\n";
+    << (cs.assumed_phi0 ? " assumed" : "") << ")\n";
   if (h > 0) {
     const double td = h * h / D;
     o << "  t_d           " << td << " s (h = " << h << " m)\n";

@@ -3,7 +3,6 @@
 #include <dlfcn.h>
 #include <fcntl.h>
 #include <signal.h>
-#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -24,6 +23,7 @@
 #include <spdlog/spdlog.h>
 
 #include "liquefy/error.hpp"
+#include "liquefy/file_lock.hpp"
 #include "liquefy/plugin.hpp"
 #include "liquefy/registry.hpp"
 #include "liquefy/simulation.hpp"
@@ -38,7 +38,6 @@ namespace {
 constexpr std::size_t npos = static_cast<std::size_t>(-1);
 using Clock = std::chrono::steady_clock;
 
-std::string hms(double seconds) { return format_hms(seconds); }
 
 std::uint64_t fnv1a(const std::string& s, std::uint64_t h = 1469598103934665603ull) {
   for (unsigned char c : s) {
@@ -61,22 +60,6 @@ std::string read_file(const fs::path& p) {
   return b.str();
 }
 
-// Writes a file through a temporary in the same folder and a rename: readers see the old or
-// the new file, never half of one.
-void write_atomic(const fs::path& p, const std::string& text) {
-  fs::path tmp = p;
-  tmp += ".tmp" + std::to_string(::getpid());
-  {
-    std::ofstream o(tmp, std::ios::binary);
-    o << text;
-    o.flush();
-    if (!o) throw Error("cannot write " + tmp.string() + " (permission denied or disk full)");
-  }
-  std::error_code ec;
-  fs::rename(tmp, p, ec);
-  if (ec) throw Error("cannot write " + p.string() + ": " + ec.message());
-}
-
 ExprValue to_expr(const Value& v) {
   if (const double* d = std::get_if<double>(&v)) return *d;
   if (const long long* i = std::get_if<long long>(&v)) return static_cast<double>(*i);
@@ -96,36 +79,6 @@ void flatten(const json& j, const std::string& prefix, std::map<std::string, Exp
     out[prefix] = j.get<std::string>();
   }
 }
-
-// ------------------------------------------------------------------ locks
-
-class FileLock {
- public:
-  FileLock() = default;
-  FileLock(const fs::path& p, bool exclusive) {
-    fd_ = ::open(p.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd_ < 0) throw Error("cannot open the lock file " + p.string() + ": " + std::strerror(errno));
-    ok_ = ::flock(fd_, (exclusive ? LOCK_EX : LOCK_SH) | LOCK_NB) == 0;
-    if (ok_ && exclusive) {
-      std::string pid = std::to_string(::getpid()) + "\n";
-      if (::ftruncate(fd_, 0) == 0) (void)!::write(fd_, pid.data(), pid.size());
-    }
-  }
-  FileLock(FileLock&& o) noexcept : fd_(o.fd_), ok_(o.ok_) { o.fd_ = -1; }
-  FileLock& operator=(FileLock&& o) noexcept {
-    std::swap(fd_, o.fd_);
-    std::swap(ok_, o.ok_);
-    return *this;
-  }
-  ~FileLock() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-  bool ok() const { return ok_; }
-
- private:
-  int fd_ = -1;
-  bool ok_ = false;
-};
 
 // ------------------------------------------------------------------ the matrix folder
 
@@ -168,7 +121,7 @@ struct Folder {
                     ": a trial with other overrides needs its own --out DIR (its cells would replace these)");
       if (moved && write) {
         std::cout << "matrix: " << me << " takes over the folder of " << owner << " (moved)" << std::endl;
-        write_atomic(src, me + "\nset: " + sets + "\n");
+        write_file_atomic(src, me + "\nset: " + sets + "\n");
       }
       return;
     }
@@ -180,7 +133,7 @@ struct Folder {
     if (ec)
       throw Error("cannot create the matrix folder " + out.string() + ": " + ec.message() +
                   " (choose another with --out DIR)");
-    write_atomic(src, me + "\nset: " + sets + "\n");
+    write_file_atomic(src, me + "\nset: " + sets + "\n");
   }
 };
 
@@ -213,7 +166,7 @@ void write_record(const fs::path& p, const MatrixCell& c, const CellRecord& r) {
   j["status"] = r.status;
   j["error"] = r.error;
   j["wall_s"] = r.wall_s;
-  write_atomic(p, j.dump(1) + "\n");
+  write_file_atomic(p, j.dump(1) + "\n");
 }
 
 bool finished(const CellRecord& r, const std::string& hash, bool retry_failed) {
@@ -375,37 +328,42 @@ Plan validate(const Matrix& m, const Folder& f, const PluginRegistry& reg, int t
 
 // ------------------------------------------------------------------ results
 
-std::vector<CellResult> gather(const Matrix& m, const Folder& f, Plan& plan,
-                               const PluginRegistry& reg, int threads) {
-  std::vector<CellResult> out = plan.results;
-  for (std::size_t i = 0; i < m.cells.size(); ++i) {
-    const MatrixCell& c = m.cells[i];
-    CellResult& r = out[i];
-    if (plan.hashes[i].empty() && (c.upstream.empty() || upstream_complete(m, c, f)))
-      plan.hashes[i] = prepare(m, c, f.out, reg, threads).hash;
-    r.hash = plan.hashes[i];
-    CellRecord rec = read_record(f.state(c));
-    if (rec.status.empty()) {
-      r.status = "pending";
-      continue;
-    }
-    if (!r.hash.empty() && rec.hash != r.hash) {
-      r.status = "pending";
-      r.error = "inputs changed since its last run";
-      continue;
-    }
-    r.status = rec.status;
-    r.error = rec.error;
-    r.wall_s = rec.wall_s;
-    std::ifstream in(m.cell_dir(c, f.out) / "summary.json");
-    if (in) {
-      try {
-        flatten(json::parse(in), "", r.figures);
-      } catch (const std::exception& e) {
-        r.error += (r.error.empty() ? "" : "; ") + std::string("summary.json unreadable: ") + e.what();
-      }
+// One cell's state and figures from its folder.
+CellResult gather_cell(const Matrix& m, const Folder& f, Plan& plan, std::size_t i,
+                       const PluginRegistry& reg, int threads) {
+  const MatrixCell& c = m.cells[i];
+  CellResult r = plan.results[i];
+  if (plan.hashes[i].empty() && (c.upstream.empty() || upstream_complete(m, c, f)))
+    plan.hashes[i] = prepare(m, c, f.out, reg, threads).hash;
+  r.hash = plan.hashes[i];
+  CellRecord rec = read_record(f.state(c));
+  if (rec.status.empty()) {
+    r.status = "pending";
+    return r;
+  }
+  if (!r.hash.empty() && rec.hash != r.hash) {
+    r.status = "pending";
+    r.error = "inputs changed since its last run";
+    return r;
+  }
+  r.status = rec.status;
+  r.error = rec.error;
+  r.wall_s = rec.wall_s;
+  std::ifstream in(m.cell_dir(c, f.out) / "summary.json");
+  if (in) {
+    try {
+      flatten(json::parse(in), "", r.figures);
+    } catch (const std::exception& e) {
+      r.error += (r.error.empty() ? "" : "; ") + std::string("summary.json unreadable: ") + e.what();
     }
   }
+  return r;
+}
+
+std::vector<CellResult> gather(const Matrix& m, const Folder& f, Plan& plan,
+                               const PluginRegistry& reg, int threads) {
+  std::vector<CellResult> out(m.cells.size());
+  for (std::size_t i = 0; i < m.cells.size(); ++i) out[i] = gather_cell(m, f, plan, i, reg, threads);
   return out;
 }
 
@@ -506,8 +464,8 @@ void write_results(const Matrix& m, const Folder& f, const std::vector<CellResul
   }
   top["axes"] = axes;
   top["cells"] = cells;
-  write_atomic(f.out / "matrix.csv", csv.str());
-  write_atomic(f.out / "matrix.json", top.dump(1) + "\n");
+  write_file_atomic(f.out / "matrix.csv", csv.str());
+  write_file_atomic(f.out / "matrix.json", top.dump(1) + "\n");
 }
 
 }  // namespace
@@ -1025,7 +983,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
       for (std::size_t i = 0; i < m.cells.size(); ++i)
         std::cout << "  " << std::left << std::setw(8) << m.cells[i].stage << " " << std::setw(40)
                   << m.cells[i].name << " " << std::setw(10) << res[i].status << " "
-                  << (res[i].estimate_s > 0 ? "est. " + hms(res[i].estimate_s) : std::string())
+                  << (res[i].estimate_s > 0 ? "est. " + format_hms(res[i].estimate_s) : std::string())
                   << (res[i].error.empty() ? "" : "  " + res[i].error) << "\n";
       return 0;
     }
@@ -1093,7 +1051,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
               for (const auto& s : opt.sets) a += " --set '" + s + "'";
               return a;
             }() << "\n";
-      write_atomic(script, sh.str());
+      write_file_atomic(script, sh.str());
       fs::permissions(script, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
       std::string cmd = "sbatch --parsable";
       std::string deps;
@@ -1166,7 +1124,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   std::cout << "matrix " << file.string() << (m.title.empty() ? "" : ": " + m.title) << "\n"
             << "  " << m.cells.size() << " cells, " << done_before << " done, " << todo.size()
             << " to run; " << jobs << " at a time, " << threads << " thread(s) each; estimated "
-            << hms(total_est / jobs) << " (check's estimate, initialisation excluded"
+            << format_hms(total_est / jobs) << " (check's estimate, initialisation excluded"
             << (unknown ? "; " + std::to_string(unknown) + " cells known only once their inputs exist" : "")
             << ")\n"
             << "  folder " << out.string() << std::endl;
@@ -1190,13 +1148,14 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     }
     std::cout << "matrix: " << done_before + finished_n << "/" << m.cells.size() << " done ("
               << failed_n << " failed), " << running.size() << " running, " << todo.size() - running.size()
-              << " waiting, ETA " << hms(left / jobs)
+              << " waiting, ETA " << format_hms(left / jobs)
               << (unknown_left ? " + " + std::to_string(unknown_left) + " cells not yet estimated" : "")
               << std::endl;
   };
+  bool changed = true;  // a launch pass is needed: at the start and after each cell ends
   while ((!todo.empty() || !running.empty()) && !g_stop) {
-    // Launch what can run.
-    for (std::size_t k = 0; k < todo.size() && static_cast<int>(running.size()) < jobs; ++k) {
+    // Launch what can run (states from memory: res is updated as cells end).
+    for (std::size_t k = 0; changed && k < todo.size() && static_cast<int>(running.size()) < jobs; ++k) {
       const std::size_t i = todo[k];
       if (std::any_of(running.begin(), running.end(), [&](const Running& r) { return r.cell == i; }))
         continue;
@@ -1206,7 +1165,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
       for (const auto& [st, name] : c.upstream) {
         const MatrixCell* up = m.find_cell(st, name);
         const std::size_t ui = static_cast<std::size_t>(up - m.cells.data());
-        const std::string s = read_record(f.state(*up)).status;
+        const std::string s = res[ui].status == "pending" ? std::string() : res[ui].status;
         const bool pending = std::find(todo.begin(), todo.end(), ui) != todo.end();
         if (pending && !blocked[ui]) ready = false;  // it runs first (its old output is stale)
         if (s != "completed") {
@@ -1261,6 +1220,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
       }
       running.push_back({pid, i, Clock::now()});
     }
+    changed = false;
     if (running.empty()) {
       if (!todo.empty()) {  // nothing runnable and nothing running: a dependency never completes
         for (std::size_t i : todo) {
@@ -1294,6 +1254,8 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
           ++failed_n;
           std::cout << "[" << done_before + finished_n << "/" << m.cells.size() << "] " << c.stage << "/"
                     << c.name << " stopped by " << signal_name(sig) << "; it reruns next time" << std::endl;
+          res[i] = gather_cell(m, f, plan, i, reg, threads);
+          changed = true;
           continue;
         }
         if (WIFSIGNALED(st) || rec.status == "running" || rec.status.empty()) {
@@ -1320,7 +1282,8 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
         std::cout << "[" << done_before + finished_n << "/" << m.cells.size() << "] " << c.stage << "/"
                   << c.name << " " << rec.status << " in " << std::fixed << std::setprecision(1) << wall
                   << " s" << std::defaultfloat << (rec.error.empty() ? "" : ": " + rec.error) << std::endl;
-        res = gather(m, f, plan, reg, threads);
+        res[i] = gather_cell(m, f, plan, i, reg, threads);
+        changed = true;
         // The first completed cell of a stage shows the figures its cells produce: a name that
         // an expectation reads and this cell (matching its where) lacks is said now, not after
         // hours of cells.
@@ -1350,8 +1313,6 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
               }
           }
         }
-        for (std::size_t b = 0; b < blocked.size(); ++b)
-          if (blocked[b]) res[b].status = "blocked", res[b].error = blocked_why[b];
         write_results(m, f, res);
       }
     }
@@ -1382,7 +1343,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     for (const auto& r : rows)
       csv << csv_field(r.expectation) << "," << csv_field(r.subject) << "," << csv_field(r.value) << ","
           << csv_field(r.expected) << "," << (r.pass ? "pass" : "FAIL") << "," << csv_field(r.detail) << "\n";
-    write_atomic(out / "expectations.csv", csv.str());
+    write_file_atomic(out / "expectations.csv", csv.str());
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t_start).count();
   std::cout << "matrix: " << done << "/" << res.size() << " cells completed, "

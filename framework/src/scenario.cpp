@@ -222,18 +222,17 @@ Params parse_section(const std::string& section, const OptionSet& options,
   }
   po::options_description desc = options.description(section);
   std::vector<std::string> default_valued;
-  // The declared default as a typed value (for "given its default value").
+  // The declared defaults as typed values, once (for "given its default value").
+  po::variables_map defaults;
+  po::store(po::parsed_options(&desc), defaults);
   auto parse_default = [&](const OptionSpec& spec) -> Value {
-    po::variables_map vm;
-    po::parsed_options parsed(&desc);
-    po::store(parsed, vm);  // the defaults only
     switch (spec.type) {
-      case OptionType::Real: return vm[spec.name].as<double>();
-      case OptionType::Integer: return vm[spec.name].as<long long>();
-      case OptionType::Boolean: return vm[spec.name].as<bool>();
+      case OptionType::Real: return defaults[spec.name].as<double>();
+      case OptionType::Integer: return defaults[spec.name].as<long long>();
+      case OptionType::Boolean: return defaults[spec.name].as<bool>();
       case OptionType::String: break;
     }
-    return vm[spec.name].as<std::string>();
+    return defaults[spec.name].as<std::string>();
   };
   for (const auto& spec : options.specs()) {
     auto it = values.find(spec.name);

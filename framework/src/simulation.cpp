@@ -5,16 +5,13 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
-#include <fcntl.h>
-#include <sys/file.h>
-#include <unistd.h>
-
 #include <chrono>
 #include <cmath>
 #include <fstream>
 #include <sstream>
 
 #include "liquefy/error.hpp"
+#include "liquefy/file_lock.hpp"
 
 namespace fs = std::filesystem;
 
@@ -29,7 +26,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-std::string hms(double seconds) { return format_hms(seconds); }
 
 }  // namespace
 
@@ -294,7 +290,7 @@ std::string Simulation::check_report() const {
   o << "run length      " << F.duration << " s = " << F.steps << " steps";
   if (F.period > 0) o << " = " << F.duration / F.period << " periods";
   o << "\n";
-  o << "estimated wall  " << hms(F.estimated_wall_s) << " on one thread (at "
+  o << "estimated wall  " << format_hms(F.estimated_wall_s) << " on one thread (at "
     << F.estimated_rate << " particle-steps/s, excluding initialisation)\n";
   if (!fluid_report_.empty()) o << fluid_report_;
   o << "status          valid\n";
@@ -418,7 +414,7 @@ Summary Simulation::run(const fs::path& run_dir) {
           log.info("t = {:.4f} / {:.4f} s ({:.1f} %), {:.3g} steps/s, {:.3g} particle-steps/s, "
                    "{} left",
                    w.time, F.duration, 100.0 * static_cast<double>(k + 1) / static_cast<double>(steps),
-                   rate, rate * nfree, hms(static_cast<double>(steps - k - 1) / rate));
+                   rate, rate * nfree, format_hms(static_cast<double>(steps - k - 1) / rate));
           for (auto& d : I.diags) {
             d.series.flush();  // a failing CSV stops the run (outputs up to then kept)
             try {
@@ -515,22 +511,17 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
 
   // One run per folder: a second run, even with --force, never replaces or mixes into a folder
   // that a running run holds (flock on RUN/.run.lock, released when that process ends).
-  auto lock_folder = [&](bool create) {
-    const fs::path lf = out / ".run.lock";
-    const int fd = ::open(lf.c_str(), O_RDWR | (create ? O_CREAT : 0) | O_CLOEXEC, 0644);
-    if (fd < 0) return -1;
-    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-      ::close(fd);
+  auto lock_folder = [&] {
+    FileLock lock(out / ".run.lock", true);
+    if (!lock.ok())
       throw Error("run folder " + out.string() + " is in use by a running run; wait for it or use --out DIR");
-    }
-    return fd;
+    return lock;
   };
   if (fs::exists(out)) {
     if (!force)
       throw Error("run folder " + out.string() +
                   " exists; pass --force to replace it or --out DIR to write elsewhere");
-    const int probe = lock_folder(false);
-    if (probe >= 0) ::close(probe);
+    if (fs::is_directory(out)) lock_folder();  // refuses a folder a running run holds
     std::error_code rec;
     fs::remove_all(out, rec);
     if (rec) throw Error("cannot replace the run folder " + out.string() + ": " + rec.message());
@@ -540,12 +531,7 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
   if (ec)
     throw Error("cannot create the run folder " + out.string() + ": " + ec.message() +
                 " (choose another with --out DIR)");
-  struct Held {
-    int fd;
-    ~Held() {
-      if (fd >= 0) ::close(fd);
-    }
-  } held{lock_folder(true)};
+  const FileLock held = lock_folder();
   {
     std::ofstream ini(out / "resolved.ini");
     ini << resolved.to_ini();

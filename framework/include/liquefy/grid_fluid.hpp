@@ -54,9 +54,17 @@ class GridFluid : public FluidModel {
   double beta_, eta_;
   bool allow_unstable_ = false;  // [fluid] allow_unstable: run past a stability limit
   std::shared_ptr<spdlog::logger> log_;
+  const Params params_;
+
+  // What `check` knows of the layer before it runs: phi0, kappa0 = kappa(phi0, <r>^2),
+  // D = kappa0 / (beta eta phi0), the grid spacing and the coupling interval dt_c.
+  struct CheckState {
+    double phi0 = 0, kappa0 = 0, D = 0, dx = 0, dtc = 0;
+    bool grains = false, assumed_phi0 = false;
+  };
+  CheckState check_state(const FluidCheckInput& in) const;
 
  private:
-  const Params params_;
   std::string name_;
   double rho_f_, level_, spacing_, phi_c_;
   const PermeabilityLaw* perm_ = nullptr;

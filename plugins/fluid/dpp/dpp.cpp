@@ -13,8 +13,8 @@
 // the largest eigenvalue of L / (phi beta) (D dt_c / h^2 on a uniform grid, D = kappa /
 // (eta phi beta)); `check` (from phi0) and the run (every 100 coupling steps)
 // refuse a larger r unless `allow_unstable = true` (the stability tests, which show the failure).
-// Parameters: the common fluid keys, rtol [1], atol [Pa], max_steps, initial_pressure [Pa],
-// restart, integrator, allow_unstable.
+// Parameters: the common fluid keys (allow_unstable among them), rtol [1], atol [Pa],
+// max_steps, initial_pressure [Pa], restart, integrator.
 #include <spdlog/spdlog.h>
 
 #include <cmath>
@@ -33,8 +33,7 @@ class Dpp final : public GridFluid {
   Dpp(const Params& p, const PluginContext& ctx)
       : GridFluid(p, ctx.log, "dpp"), rtol_(p.real("rtol")), atol_(p.real("atol")),
         max_steps_(p.integer("max_steps")), p_init_(p.real("initial_pressure")),
-        restart_(p.boolean("restart")), euler_(p.string("integrator") == "euler"),
-        h_opt_(p.real("spacing")), opts_(p) {}
+        restart_(p.boolean("restart")), euler_(p.string("integrator") == "euler") {}
 
   void setup(World& w, const PermeabilityLaw* perm) override {
     GridFluid::setup(w, perm);
@@ -48,19 +47,16 @@ class Dpp final : public GridFluid {
   std::string check_report(const FluidCheckInput& in) const override {
     std::string r = GridFluid::check_report(in);
     if (!euler_ || in.permeability == nullptr) return r;
-    // The layer's estimate (phi0, kappa0); the run checks the real field at every step.
-    const double phi0 = in.porosity > 0 ? in.porosity : (in.r_mean > 0 ? 0.434 : 1.0);
-    const double k0 = in.porosity > 0 && in.r_mean > 0 ? in.permeability->at(in.porosity, in.r_mean * in.r_mean)
-                                                       : in.permeability->kappa0();
-    const double h = h_opt_ > 0 ? h_opt_ : 4 * in.r_mean;
-    const double number = k0 / (eta_ * phi0 * beta_) * in.dt * static_cast<double>(in.every) / (h * h);
+    // The layer's estimate at phi0; the run checks the real operator every 100 coupling steps.
+    const CheckState cs = check_state(in);
+    const double number = cs.D * cs.dtc / (cs.dx * cs.dx);
     std::ostringstream o;
     o.precision(4);
     o << "  explicit      forward Euler, r = D dt_c / h^2 = " << number
       << " at the layer's phi0 (stable up to 0.25; the loose cells near the surface raise it, 2.2x "
          "on the small test layer, and the run checks the real operator every 100 coupling steps)\n";
     if (number > 0.25 && !allow_unstable_)
-      opts_.fail("integrator", "euler needs r = D dt_c / h^2 <= 0.25, here " + std::to_string(number) +
+      params_.fail("integrator", "euler needs r = D dt_c / h^2 <= 0.25, here " + std::to_string(number) +
                                      ": lower [fluid] every or [run] dt, or use integrator = cvode "
                                      "(allow_unstable = true runs it anyway, to see the failure)");
     return r + o.str();
@@ -95,15 +91,14 @@ class Dpp final : public GridFluid {
       // step and every 100 coupling steps (the field moves slowly); Gershgorin in between would
       // refuse stable runs (it overestimates near the loose surface).
       if (euler_steps_++ % 100 == 0) {
-        lambda_ = largest_eigenvalue(op, st);
-        const double r = dt * lambda_ / 8;
+        const double r = dt * largest_eigenvalue(op, st) / 8;
         max_r_ = std::max(max_r_, r);
         if (r > 0.25 && !allow_unstable_) {
           std::ostringstream m;
           m << "integrator = euler: r = dt_c |lambda_max| / 8 = " << r << " > 0.25 at t = " << t
             << " s (D dt_c / h^2 on a uniform grid): the explicit step is unstable; lower [fluid] every "
                "or [run] dt, or use integrator = cvode";
-          opts_.fail("integrator", m.str());
+          params_.fail("integrator", m.str());
         }
       }
       lp_.resize(grid_.size());
@@ -122,14 +117,13 @@ class Dpp final : public GridFluid {
   long max_steps_;
   double p_init_;
   bool restart_, euler_;
-  double h_opt_;
-  Params opts_;
-  double max_r_ = 0, lambda_ = 0;
+  double max_r_ = 0;
   long euler_steps_ = 0;
   std::vector<double> lp_, v_, w_;
 
   // |lambda_max| of L / (phi beta) by power iteration from a checkerboard (the mode that goes
-  // unstable first), 200 iterations: 2 % or better on the grids of these scenes.
+  // unstable first), 200 iterations; it converges from below (on the Terzaghi column it gives
+  // r = 0.2399 where D dt / h^2 = 0.24).
   double largest_eigenvalue(const FvOperator& op, const std::vector<double>& st) {
     const std::size_t n = grid_.size();
     v_.resize(n);
