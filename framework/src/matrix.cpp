@@ -357,7 +357,6 @@ Matrix load_matrix(const fs::path& file) {
         }
         if (e.key == "scenario") {
           st.scenario = resolve_path(e.value);
-          st.origin = origin(e.line);
           if (!fs::is_regular_file(st.scenario))
             throw Error(at(e.line) + ": scenario = " + e.value + ": base scenario not found (looked for " +
                         st.scenario.string() + ")");
@@ -452,20 +451,22 @@ Matrix load_matrix(const fs::path& file) {
       } else {
         for (const auto& v : ax.values.front()) ax.labels.push_back(label_of(v.text));
       }
-      for (std::size_t i = 0; i < ax.size(); ++i)
-        for (std::size_t j = 0; j < i; ++j) {
-          bool same = true;
-          for (std::size_t k = 0; k < ax.keys.size(); ++k) {
-            double a, b;
-            const std::string &ta = ax.values[k][i].text, &tb = ax.values[k][j].text;
-            same = same && (ta == tb || (read_number(ta, a) && read_number(tb, b) && a == b));
-          }
-          if (same)
-            throw Error(ax.values[0][i].origin.describe() + ": [" + sec.name + "] values " +
-                        std::to_string(j + 1) + " and " + std::to_string(i + 1) + " (" +
-                        ax.values[0][j].text + ", " + ax.values[0][i].text +
-                        ") are the same: two cells would run the same scenario");
+      // The same value twice (1e5 and 100000 too): two cells would run one scenario.
+      std::map<std::string, std::size_t> first_of;
+      for (std::size_t i = 0; i < ax.size(); ++i) {
+        std::string id;
+        for (std::size_t k = 0; k < ax.keys.size(); ++k) {
+          const std::string& t = ax.values[k][i].text;
+          double d;
+          id += (read_number(t, d) ? format_number(d) : t) + "\x1f";
         }
+        auto [it, fresh] = first_of.emplace(id, i);
+        if (!fresh)
+          throw Error(ax.values[0][i].origin.describe() + ": [" + sec.name + "] values " +
+                      std::to_string(it->second + 1) + " and " + std::to_string(i + 1) + " (" +
+                      ax.values[0][it->second].text + ", " + ax.values[0][i].text +
+                      ") are the same: two cells would run the same scenario");
+      }
       std::set<std::string> seen;
       for (std::size_t i = 0; i < ax.size(); ++i)
         if (!seen.insert(ax.labels[i]).second)

@@ -37,11 +37,11 @@ void TimeSeries::row(double t, const std::vector<double>& values) {
                 std::to_string(names_.size()) + " columns");
   // Rows collect here and reach the file in whole-row chunks (at 64 KiB and at every flush):
   // a run killed between two flushes leaves its CSVs ending at a row boundary.
-  std::ostringstream line;
-  line << std::setprecision(10) << t;
-  for (double v : values) line << "," << std::setprecision(10) << v;
-  line << "\n";
-  pending_ += line.str();
+  line_.str(std::string());
+  line_ << std::setprecision(10) << t;
+  for (double v : values) line_ << "," << std::setprecision(10) << v;
+  line_ << "\n";
+  pending_ += line_.str();
   ++rows_;
   if (pending_.size() >= 65536) flush();
 }

@@ -55,7 +55,6 @@ struct MatrixOverride {
 struct MatrixStage {
   std::string name;
   std::filesystem::path scenario;
-  Origin origin;  // of its `scenario` key
   std::vector<MatrixSet> sets;
   std::string name_template;
   int name_line = 0;               // of `name`, else of the section header (for messages)

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <sstream>
 #include <string>
 #include <variant>
 #include <vector>
@@ -27,7 +28,8 @@ class TimeSeries {
   std::filesystem::path file_;
   std::ofstream out_;
   std::vector<std::string> names_;
-  std::string pending_;  // whole rows not yet written
+  std::string pending_;      // whole rows not yet written
+  std::ostringstream line_;  // one row being formatted (kept: no allocation per row)
   std::size_t rows_ = 0;
 };
 
