@@ -363,6 +363,8 @@ Matrix load_matrix(const fs::path& file) {
         } else if (e.key == "name") {
           st.name_template = e.value;
           st.name_line = e.line;
+        } else if (e.key == "where") {
+          st.where = Expression::parse(e.value, at(e.line) + ": [" + sec.name + "] where");
         } else if (e.key == "title" && sec.name == "matrix") {
           m.title = e.value;
         } else if (e.key == "threads" && sec.name == "matrix") {
@@ -376,7 +378,7 @@ Matrix load_matrix(const fs::path& file) {
           }
           m.threads = e.value;
         } else {
-          std::vector<std::string> valid = {"scenario", "name"};
+          std::vector<std::string> valid = {"scenario", "name", "where"};
           if (sec.name == "matrix") valid.insert(valid.begin(), {"title", "threads"});
           unknown_setting(at(e.line), sec.name, e.key, valid);
         }
@@ -705,6 +707,14 @@ Matrix load_matrix(const fs::path& file) {
         throw Error(o.where.where() + ": '" + o.where.text() + "': '" + n +
                     "' is not an axis (a where clause reads axis names)");
     }
+  for (const auto& st : m.stages)
+    for (const auto& n : st.where.names()) {
+      const MatrixAxis* a = m.find_axis(n);
+      if (!a || std::find(st.axes.begin(), st.axes.end(),
+                          static_cast<std::size_t>(a - m.axes.data())) == st.axes.end())
+        throw Error(st.where.where() + ": '" + st.where.text() + "': '" + n +
+                    "' is not an axis of stage " + st.name + " (where reads the axes its cells run over)");
+    }
   for (const auto& x : m.expectations) {
     if (x.along.empty()) continue;
     const auto& st = m.stage(x.stage);
@@ -752,8 +762,11 @@ Matrix load_matrix(const fs::path& file) {
       }
       MatrixCell c;
       c.stage = st.name;
-      c.index = index++;
       c.choice = choice;
+      if (!st.where.empty() &&
+          !st.where.truth([&](const std::string& n) { return m.axis_value(c, n); }))
+        return;
+      c.index = index++;
       auto name_of = [&](const MatrixStage& s) {
         std::string name = s.name_template;
         if (name.empty()) {
@@ -787,7 +800,18 @@ Matrix load_matrix(const fs::path& file) {
       m.cells.push_back(std::move(c));
     };
     expand(0);
+    if (index == 0)
+      throw Error((st.where.empty() ? file.string() : st.where.where()) + ": stage " + st.name +
+                  " has no cells" + (st.where.empty() ? "" : " (where = " + st.where.text() + " holds for none)"));
   }
+  // A cell reads the upstream cell of its upstream axes' values: a where clause upstream must
+  // keep it.
+  for (const auto& c : m.cells)
+    for (const auto& [stage, name] : c.upstream)
+      if (!m.find_cell(stage, name))
+        throw Error(m.stage(stage).where.where() + ": stage " + c.stage + "'s cell " + c.name +
+                    " reads ${" + stage + "} = cell " + name + ", which [stage." + stage +
+                    "] where = " + m.stage(stage).where.text() + " leaves out");
   // An override whose clause matches no cell is a mistake (a value edited away, a typo in a
   // number): its keys would never be checked either.
   for (const auto& o : m.overrides) {

@@ -60,6 +60,8 @@ struct MatrixStage {
   int name_line = 0;               // of `name`, else of the section header (for messages)
   std::vector<std::string> needs;  // stages read through ${NAME}
   std::vector<std::size_t> axes;   // Matrix::axes entries its cells run over, in file order
+  Expression where;                // empty: every combination of the axes is a cell; else only
+                                   // those where it holds (one-at-a-time studies)
 };
 
 struct Expectation {
