@@ -49,15 +49,17 @@ set_tests_properties(matrix_slurm PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE
 add_test(NAME matrix_smoke
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-matrix-smoke.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/matrix-tests/smoke)
-foreach(m verify-restitution-linear verify-restitution-hertz verify-terzaghi stability-explicit-dpp)
+foreach(m verify-restitution-linear verify-restitution-hertz verify-terzaghi stability-explicit-dpp
+          stability-verlet accuracy-restitution)
   add_test(NAME matrix_${m}
     COMMAND sh -c "rm -rf '${PROJECT_BINARY_DIR}/matrix-tests/${m}' && $<TARGET_FILE:liquefy> matrix '${PROJECT_SOURCE_DIR}/scenarios/matrices/${m}.ini' --out '${PROJECT_BINARY_DIR}/matrix-tests/${m}' --progress 60"
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 endforeach()
 set_tests_properties(matrix_cli matrix_slurm matrix_verify-restitution-linear matrix_verify-restitution-hertz
-                     matrix_verify-terzaghi matrix_stability-explicit-dpp matrix_smoke PROPERTIES LABELS matrix)
+                     matrix_verify-terzaghi matrix_stability-explicit-dpp matrix_stability-verlet
+                     matrix_accuracy-restitution matrix_smoke PROPERTIES LABELS matrix)
 # The paper's matrices are valid as shipped: every cell resolved and checked as `check` does.
-foreach(m paper-fig3 paper-fig4)
+foreach(m paper-fig3 paper-fig4 speed-accuracy)
   add_test(NAME matrix_${m}_valid
     COMMAND $<TARGET_FILE:liquefy> matrix ${PROJECT_SOURCE_DIR}/scenarios/matrices/${m}.ini --list
             --out ${PROJECT_BINARY_DIR}/matrix-tests/${m}

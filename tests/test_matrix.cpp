@@ -130,6 +130,31 @@ TEST_CASE("matrix files: overrides apply where their clause holds; stages order 
   CHECK(m.scenario(m.cells[2], "/tmp/mout").sections["run"]["duration"].text == "0.004");
 }
 
+TEST_CASE("matrix files: a stage's where keeps only the combinations it names (one knob at a time)",
+          "[matrix]") {
+  // A reference and one knob at a time: 3 x 3 combinations, of which 5 are kept.
+  Matrix m = load_matrix(matrix_file("where", kHead +
+                                                  "where = (dt != 0.1) + (g != 0.25) <= 1\n"
+                                                  "[axis.dt]\nrun.dt_factor = 0.1, 0.05, 0.2\n"
+                                                  "[axis.g]\ndriver.gamma = 0.25, 0.1, 0.3\n"));
+  REQUIRE(m.cells.size() == 5);
+  std::vector<std::string> names;
+  for (const auto& c : m.cells) names.push_back(c.name);
+  CHECK(names == std::vector<std::string>{"dt0.1_g0.25", "dt0.1_g0.1", "dt0.1_g0.3", "dt0.05_g0.25",
+                                          "dt0.2_g0.25"});
+  for (std::size_t i = 0; i < m.cells.size(); ++i) CHECK(m.cells[i].index == i);  // SLURM indices dense
+  // Upstream: a later stage's cell must find the cell it reads.
+  const std::string base = data("small-layer.ini");
+  const std::string two = "[stage.pack]\nscenario = " + base + "\nwhere = f == 1\n[axis.f]\nstage = pack\nrun.title = 1, 2\n";
+  CHECK_THAT(error_of(kHead + "initializer.file = ${pack}/p\n" + two),
+             Contains("stage main's cell f2 reads ${pack} = cell f2, which [stage.pack] where = f == 1 leaves out"));
+  CHECK_NOTHROW(load_matrix(matrix_file("where-up", kHead + "initializer.file = ${pack}/p\nwhere = f == 1\n" + two)));
+  CHECK_THAT(error_of(kHead + "where = dt > 1\n[axis.dt]\nrun.dt_factor = 0.1, 0.2\n"),
+             Contains("m.ini:3: [matrix] where") && Contains("stage main has no cells (where = dt > 1 holds for none)"));
+  CHECK_THAT(error_of(kHead + "where = gama == 1\n[axis.dt]\nrun.dt_factor = 0.1, 0.2\n"),
+             Contains("'gama' is not an axis of stage main"));
+}
+
 TEST_CASE("matrix files: bad input is refused naming file, line and key", "[matrix]") {
   CHECK_THROWS_WITH(load_matrix("/nonexistent/m.ini"), Contains("cannot open matrix file"));
   CHECK_THROWS_WITH(load_matrix(matrix_file("nomatrix", "[axis.g]\ndriver.gamma = 1\n")),

@@ -246,7 +246,8 @@ std::vector<std::string> stage_refs(const std::string& v) {
 const std::vector<std::string>& summary_roots() {
   static const std::vector<std::string> roots = {
       "scenario", "title", "plugins", "time_step_s", "collision_time_s", "dt_over_collision_time",
-      "status", "grains", "run", "performance", "drive", "saved_packing", "packing", "fluid"};
+      "status", "grains", "run", "performance", "drive", "saved_packing", "packing", "fluid",
+      "stability"};
   return roots;
 }
 

@@ -29,6 +29,9 @@ const OptionSet& run_options() {
         .real("max_dt_ratio", 0.2, "1",
               "Refuse time steps above this fraction of the smallest collision time",
               {0.0, 0.63, true, false})
+        .boolean("allow_unstable", false,
+                 "Run a time step past the solid integrator's stability limit (a chain of the "
+                 "smallest grains) that check would refuse: stability tests, to see the failure")
         .real("gravity", 9.81, "m/s^2", "Gravitational acceleration (acts along -y)",
               Range::non_negative())
         .string("save_packing", "",

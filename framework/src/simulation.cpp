@@ -198,6 +198,18 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
     F.dt = F.dt_auto ? I.run.real("dt_factor") * I.law->stiffness_time(F.m_min, F.r_min)
                      : I.run.real("dt");
     F.dt_ratio = F.dt / F.collision_time;
+    const double m_eff = 0.5 * F.m_min, r_eff = 0.5 * F.r_min;
+    const double w = 1.0 / I.law->stiffness_time(m_eff, r_eff), c = I.law->damping_rate(m_eff, r_eff);
+    F.dt_stable_pair = I.solid->stable_step(w, c);
+    F.dt_stable_chain = I.solid->stable_step(std::sqrt(2.0) * w, 2.0 * c);
+    if (!(F.dt < F.dt_stable_chain) && !I.run.boolean("allow_unstable")) {
+      std::ostringstream m;
+      m << "time step past the integrator's stability limit: dt = " << F.dt << " s against "
+        << F.dt_stable_chain << " s for a chain of the smallest grains (" << F.dt_stable_pair
+        << " s for a pair; a bed blows up in between: docs/speed-accuracy.md); "
+        << "[run] allow_unstable = true runs it anyway, to see the failure";
+      I.run.fail(F.dt_auto ? "dt_factor" : "dt", m.str());
+    }
   }
   if (est.free > 0 && !(F.dt_ratio <= I.run.real("max_dt_ratio"))) {
     std::ostringstream m;
@@ -282,6 +294,9 @@ std::string Simulation::check_report() const {
   o << "collision time  " << F.collision_time << " s (two smallest grains)\n";
   o << "time step       " << F.dt << " s" << (F.dt_auto ? " (automatic)" : "") << ", dt/t_c = "
     << F.dt_ratio << "\n";
+  if (F.free_grains > 0 && std::isfinite(F.dt_stable_chain))
+    o << "stability       dt is " << F.dt / F.dt_stable_chain << " of the integrator's limit for a chain of the "
+      << "smallest grains (" << F.dt_stable_chain << " s; a pair: " << F.dt_stable_pair << " s)\n";
   if (F.drive.omega > 0)
     o << "shaking         Gamma = " << F.drive.gamma << ", f = " << F.frequency
       << " Hz, T = " << F.period << " s, A = " << F.drive.amplitude << " m\n";
@@ -310,6 +325,11 @@ Summary Simulation::run(const fs::path& run_dir) {
   summary.set("time_step_s", F.dt);
   summary.set("collision_time_s", F.collision_time);
   summary.set("dt_over_collision_time", F.dt_ratio);
+  if (F.free_grains > 0 && std::isfinite(F.dt_stable_chain)) {
+    summary.set("stability.dt_chain_s", F.dt_stable_chain);
+    summary.set("stability.dt_pair_s", F.dt_stable_pair);
+    summary.set("stability.dt_over_chain", F.dt / F.dt_stable_chain);
+  }
 
   w.gravity = -I.run.real("gravity");
   auto wall_clock0 = Clock::now();

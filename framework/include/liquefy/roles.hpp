@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -40,6 +41,10 @@ class ContactLaw : public Plugin {
   // sqrt(m / k) with the law's (effective) normal stiffness k: the unit of the time step rule.
   virtual double stiffness_time(double m, double r) const = 0;
   virtual double friction() const = 0;
+  // Linearised viscous damping rate c of a pair's relative motion, force = c m_eff d(delta)/dt
+  // [1/s], at the overlap stiffness_time() refers to; 0 = undamped. Sets the integrator's
+  // stability limit together with the stiffness (check).
+  virtual double damping_rate(double /*m_eff*/, double /*r_eff*/) const { return 0.0; }
 };
 
 // ---------------------------------------------------------------- solid
@@ -61,6 +66,12 @@ class SolidModel : public Plugin {
   virtual SolidStats stats() const = 0;
   // The touching pairs of the last force evaluation (one batch per thread).
   virtual const std::vector<ContactBatch>& contacts() const = 0;
+  // The largest step at which the integrator is stable on the linear mode x'' = -omega^2 x - c x'
+  // [s] (check applies it to the smallest pair and to a chain of the smallest grains);
+  // infinity when the integrator does not know.
+  virtual double stable_step(double /*omega*/, double /*c*/) const {
+    return std::numeric_limits<double>::infinity();
+  }
 };
 
 // ---------------------------------------------------------------- permeability

@@ -28,6 +28,11 @@ struct CheckFigures {
   double r_min = 0, r_max = 0, m_min = 0;
   double collision_time = 0;  // smallest pair (two smallest free grains) [s]
   double dt = 0, dt_ratio = 0;
+  // The solid integrator's stability limit (SolidModel::stable_step) on the two smallest free
+  // grains' contact (omega^2 = k / m_eff, the law's damping rate) and on the alternating mode
+  // of a chain of them (omega^2 = 2 k / m_eff, twice the damping): beds fall between. inf when
+  // the integrator does not know, 0 without free grains. [s]
+  double dt_stable_pair = 0, dt_stable_chain = 0;
   bool dt_auto = false;
   DriveInfo drive;
   double frequency = 0, period = 0;

@@ -55,6 +55,12 @@ class HertzMindlin final : public ContactLaw {
     return std::sqrt(m / k);
   }
   double friction() const override { return mu_; }
+  // Tsuji's dashpot 2 sqrt(5/6) beta sqrt(S_n m_eff) at the overlap reached at v_ref.
+  double damping_rate(double m, double r) const override {
+    const double dmax = std::pow(15 * m * vref_ * vref_ / (16 * Es_ * std::sqrt(r)), 0.4);
+    const double sn = 2 * Es_ * std::sqrt(r * dmax);
+    return 2.0 * std::sqrt(5.0 / 6.0) * beta_ * std::sqrt(sn / m);
+  }
 
  private:
   double E_, nu_, e_, mu_, vref_, Es_ = 0, Gs_ = 0, beta_ = 0;

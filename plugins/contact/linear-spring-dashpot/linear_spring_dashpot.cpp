@@ -65,6 +65,7 @@ class LinearSpringDashpot final : public ContactLaw {
     return theta / wd;
   }
   double stiffness_time(double m, double) const override { return std::sqrt(m / kn_); }
+  double damping_rate(double, double) const override { return gamma_; }
   double friction() const override { return mu_; }
 
  private:

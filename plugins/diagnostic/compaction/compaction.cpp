@@ -3,6 +3,7 @@
 // kinetic energy (translation, rotation) and the mean coordination number of the free grains.
 // The porosity definition is liquefy::measure_layer (measure.hpp; docs/user-guide.md).
 // Parameters: column_width [m] (surface detection), average_window [s] (end-of-run mean).
+#include <algorithm>
 #include <cmath>
 #include <deque>
 
@@ -50,6 +51,7 @@ class Compaction final : public Diagnostic {
     const double brel = (m.bulk_porosity - bulk0_) / bulk0_;
     out.row(w.time, {m.porosity, rel, m.bulk_porosity, brel, m.height, ket, ker, z});
     samples_.push_back({w.time, m.porosity, rel, brel, z});
+    ke_max_ = std::max(ke_max_, ket + ker);
     last_ = m;
   }
 
@@ -78,6 +80,7 @@ class Compaction final : public Diagnostic {
     }
     s.set(ctx.name + ".dphi_rel_min", minrel);
     s.set(ctx.name + ".samples", static_cast<long long>(samples_.size()));
+    s.set(ctx.name + ".ke_max_j", ke_max_);  // free grains, translation + rotation, over the samples
   }
 
  private:
@@ -86,7 +89,7 @@ class Compaction final : public Diagnostic {
   };
   double column_, window_;
   bool have0_ = false;
-  double phi0_ = 0, bulk0_ = 0, h0_ = 0;
+  double phi0_ = 0, bulk0_ = 0, h0_ = 0, ke_max_ = 0;
   LayerMeasure last_;
   std::vector<Sample> samples_;
 };

@@ -12,10 +12,19 @@
 // once per batch, a second pass scatters forces. Threads use private force buffers reduced
 // after the pair loop.
 //
-// Parameters: skin [m], threads, sort (reorder by cell at rebuilds).
+// Damping velocity: the forces of step n+1 are computed after the drift, when the velocities
+// are those of the half step n+1/2, so a velocity-dependent force (the normal dashpot) lags by
+// half a step and the restitution is first order in dt (-4.3 % at the paper's step, docs/
+// speed-accuracy.md). `damping_velocity = extrapolated` hands the law the normal relative
+// velocity at n+1 extrapolated from the half kick, v_{n+1} ~ v_{n+1/2} + (dt/2) a_n (second
+// order); the tangential velocity stays the half step's, whose dt-multiple is the exact
+// tangential displacement of the step (the incremental spring needs that, not v_{n+1}).
+//
+// Parameters: skin [m], threads, sort (reorder by cell at rebuilds), damping_velocity.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "liquefy/error.hpp"
@@ -28,6 +37,38 @@
 namespace liquefy {
 namespace {
 
+// Largest |eigenvalue| of a real 3x3 matrix: the roots of its characteristic polynomial
+// l^3 - t l^2 + q l - d (trace, sum of principal minors, determinant), by the cubic's closed form.
+double spectral_radius3(const double (&m)[3][3]) {
+  const double t = m[0][0] + m[1][1] + m[2][2];
+  const double q = m[0][0] * m[1][1] - m[0][1] * m[1][0] + m[0][0] * m[2][2] - m[0][2] * m[2][0] +
+                   m[1][1] * m[2][2] - m[1][2] * m[2][1];
+  const double d = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                   m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                   m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+  // depressed cubic y^3 + p y + r = 0 with l = y + t/3
+  const double p = q - t * t / 3, r = -2 * t * t * t / 27 + t * q / 3 - d;
+  const double disc = r * r / 4 + p * p * p / 27;
+  double best = 0;
+  if (disc > 0) {  // one real root, two complex conjugates
+    const double s = std::sqrt(disc);
+    const double y1 = std::cbrt(-r / 2 + s) + std::cbrt(-r / 2 - s);
+    const double l1 = y1 + t / 3;
+    // the complex pair: l^2 - s l + p2 with s = t - l1, p2 = q - l1 s (no division by l1,
+    // which is 0 for the half-step scheme); |l|^2 = p2
+    const double sum = t - l1, prod = q - l1 * sum;
+    best = std::max(std::abs(l1), std::sqrt(std::abs(prod)));
+  } else if (p == 0) {  // a triple root
+    best = std::abs(t / 3);
+  } else {  // three real roots
+    const double rr = std::sqrt(-p / 3);
+    const double phi = std::acos(std::clamp(-r / (2 * rr * rr * rr), -1.0, 1.0));
+    for (int k = 0; k < 3; ++k)
+      best = std::max(best, std::abs(2 * rr * std::cos((phi + 2 * M_PI * k) / 3) + t / 3));
+  }
+  return best;
+}
+
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
@@ -37,7 +78,7 @@ class Dem2d final : public SolidModel {
  public:
   explicit Dem2d(const Params& p)
       : skin_(p.real("skin")), threads_(static_cast<int>(p.integer("threads"))),
-        sort_(p.boolean("sort")) {
+        sort_(p.boolean("sort")), extrapolate_(p.string("damping_velocity") == "extrapolated") {
 #ifndef _OPENMP
     if (threads_ > 1) p.fail("threads", "this build has no OpenMP; only 1 thread is available");
 #endif
@@ -129,6 +170,41 @@ class Dem2d final : public SolidModel {
   }
   const std::vector<ContactBatch>& contacts() const override { return batches_; }
 
+  // Velocity Verlet on x'' = -w^2 x - c v, the dashpot seeing the half step's velocity (or the
+  // extrapolated one): a linear map of (x, v, a_prev) per step; the largest step whose spectral
+  // radius stays at 1, found by scanning w dt up to 2 (the undamped limit) then bisecting.
+  double stable_step(double w, double c) const override {
+    if (!(w > 0) || !std::isfinite(w)) return std::numeric_limits<double>::infinity();
+    auto radius = [&](double dt) {
+      const double h = 0.5 * dt;
+      double m[3][3];
+      for (int k = 0; k < 3; ++k) {
+        double x = k == 0, v = k == 1, a = k == 2;
+        const double u = v + h * a;
+        const double x1 = x + dt * u;
+        const double vd = extrapolate_ ? u + h * a : u;
+        const double a1 = -w * w * x1 - c * vd;
+        m[0][k] = x1;
+        m[1][k] = u + h * a1;
+        m[2][k] = a1;
+      }
+      return spectral_radius3(m);
+    };
+    const double unstable = 1.0 + 1e-9;
+    double lo = 0, hi = 0;
+    for (int k = 1; k <= 400; ++k) {  // w dt from 0.005 to 2.0
+      const double dt = 0.005 * k / w;
+      if (radius(dt) > unstable) { hi = dt; break; }
+      lo = dt;
+    }
+    if (hi == 0) return 2.0 / w;
+    for (int it = 0; it < 60; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (radius(mid) > unstable ? hi : lo) = mid;
+    }
+    return lo;
+  }
+
  private:
   // Half kick v += (dt/2) a, omega += (dt/2) alpha with a = (F_contact + F_ext)/m + g - c v
   // (walls: inv_m = 0, no gravity, no damping). Drift: then x += dt v, theta += dt omega, the
@@ -137,6 +213,12 @@ class Dem2d final : public SolidModel {
   template <bool Drift>
   double integrate(World& w, double dt) {
     const std::size_t n = w.size();
+    if (Drift && extrapolate_) {
+      dvx_.resize(n);
+      dvy_.resize(n);
+    }
+    double* __restrict dvx = Drift && extrapolate_ ? dvx_.data() : nullptr;
+    double* __restrict dvy = Drift && extrapolate_ ? dvy_.data() : nullptr;
     const double h = 0.5 * dt, g = w.gravity, c = w.viscous_damping;
     double* __restrict x = w.x.data();
     double* __restrict y = w.y.data();
@@ -160,6 +242,12 @@ class Dem2d final : public SolidModel {
       const double ux = vx[i] + h * ((fx[i] + ex[i]) * im[i] - mask * c * vx[i]);
       const double uy = vy[i] + h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * vy[i]));
       const double uo = om[i] + h * (tq[i] * iI[i] - mask * c * om[i]);
+      if constexpr (Drift) {
+        if (dvx) {  // the half kick, kept: v_{n+1} ~ v_{n+1/2} + (dt/2) a_n
+          dvx[i] = ux - vx[i];
+          dvy[i] = uy - vy[i];
+        }
+      }
       vx[i] = ux;
       vy[i] = uy;
       om[i] = uo;
@@ -188,6 +276,10 @@ class Dem2d final : public SolidModel {
     const double* __restrict vy = w.vy.data();
     const double* __restrict om = w.omega.data();
     const double* __restrict r = w.r.data();
+    // (before the first step, at the initial force evaluation, there is no half kick yet)
+    const bool ex = extrapolate_ && dvx_.size() == w.size();
+    const double* __restrict dvx = ex ? dvx_.data() : nullptr;
+    const double* __restrict dvy = ex ? dvy_.data() : nullptr;
     const double* __restrict meff = meff_.data();
     const double* __restrict reff = reff_.data();
     const std::uint32_t* __restrict pi = pi_.data();
@@ -209,7 +301,8 @@ class Dem2d final : public SolidModel {
       const double inv = 1.0 / d;
       const double nx = dx * inv, ny = dy * inv;
       const double rvx = vx[i] - vx[j], rvy = vy[i] - vy[j];
-      const double vn = rvx * nx + rvy * ny;
+      double vn = rvx * nx + rvy * ny;
+      if (dvx) vn += (dvx[i] - dvx[j]) * nx + (dvy[i] - dvy[j]) * ny;
       const double vt = -rvx * ny + rvy * nx + om[i] * r[i] + om[j] * r[j];
       b.set(c++, i, j, static_cast<std::uint32_t>(k), nx, ny, rs - d, vn, vt, meff[k], reff[k]);
     }
@@ -291,6 +384,15 @@ class Dem2d final : public SolidModel {
     }
     if (sort_) {
       w.permute(order);
+      if (extrapolate_ && dvx_.size() == n) {
+        std::vector<double> a(n), b(n);
+        for (std::size_t k = 0; k < n; ++k) {
+          a[k] = dvx_[order[k]];
+          b[k] = dvy_[order[k]];
+        }
+        dvx_.swap(a);
+        dvy_.swap(b);
+      }
       std::iota(order.begin(), order.end(), 0u);  // grains are now in cell order
     }
     // 4. half list with periodic image shifts
@@ -358,6 +460,8 @@ class Dem2d final : public SolidModel {
   double skin_;
   int threads_;
   bool sort_;
+  bool extrapolate_;
+  std::vector<double> dvx_, dvy_;  // the last half kick per grain (extrapolated damping velocity)
   const ContactLaw* law_ = nullptr;
   int nh_ = 0;
   std::vector<std::uint32_t> pi_, pj_, walls_;
@@ -373,7 +477,11 @@ void declare(OptionSet& o) {
   o.real("skin", 1e-3, "m", "Verlet skin: list keeps pairs closer than r_i + r_j + skin",
          Range::positive())
       .integer("threads", 1, "Threads for the force and integration loops", Range::between(1, 256))
-      .boolean("sort", true, "Reorder grains by cell at every list rebuild (memory locality)");
+      .boolean("sort", true, "Reorder grains by cell at every list rebuild (memory locality)")
+      .string("damping_velocity", "half-step",
+              "Normal relative velocity the contact law's damping sees: half-step (v at n+1/2, "
+              "first order in dt) or extrapolated (v_{n+1/2} + dt/2 a_n, second order)",
+              {"half-step", "extrapolated"});
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
