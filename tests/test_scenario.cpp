@@ -166,6 +166,56 @@ TEST_CASE("the resolved scenario reproduces itself", "[scenario]") {
   }
 }
 
+TEST_CASE("presets: keys over the files, --set over the preset, warnings outside the measured region",
+          "[scenario]") {
+  std::string dir = temp_dir("preset");
+  write_file(dir + "/fast.ini",
+             "# a preset\n[preset]\ntitle = Test preset\nspeedup = 3x (measured)\n"
+             "[run]\ndt_factor = 0.2\n[contact]\nkn = 1e7\n"
+             "[valid]\ndriver.gamma = 0.2 .. 0.3\ncontact.plugin = linear-spring-dashpot\n");
+  write_file(dir + "/s.ini", scenario_text() + "\n");
+  write_file(dir + "/with.ini", "extends = s.ini\n[run]\npreset = fast.ini\n[contact]\nkn = 5e8\n");
+  auto r = resolve(dir + "/with.ini");
+  CHECK(r.find("run")->params.real("dt_factor") == 0.2);
+  CHECK(r.find("contact")->params.real("kn") == 1e7);  // over the scenario file's 5e8
+  CHECK(r.preset.title == "Test preset");
+  CHECK(r.preset.applied == std::vector<std::string>{"run.dt_factor = 0.2", "contact.kn = 1e7"});
+  CHECK(r.preset.warnings.empty());
+  // --set wins over the preset
+  auto r2 = resolve(dir + "/with.ini", {"contact.kn=2e8"});
+  CHECK(r2.find("contact")->params.real("kn") == 2e8);
+  CHECK(r2.preset.applied == std::vector<std::string>{"run.dt_factor = 0.2"});
+  // outside the measured region: a warning naming the bound and the value
+  auto r3 = resolve(dir + "/with.ini", {"driver.gamma=0.1"});
+  REQUIRE(r3.preset.warnings.size() == 1);
+  CHECK_THAT(r3.preset.warnings[0], Contains("preset fast.ini was measured for driver.gamma = 0.2 .. 0.3") &&
+                                        Contains("fast.ini:10") && Contains("this scenario has 0.1"));
+  // a preset's key another plugin does not take: the error names the preset's line
+  CHECK_THROWS_WITH(resolve(dir + "/with.ini", {"contact.plugin=hertz-mindlin"}),
+                    Contains("fast.ini:8: [contact] unknown key 'kn'"));
+  write_file(dir + "/dt.ini", "[preset]\ntitle = t\n[run]\ndt_factor = 0.2\n[valid]\ncontact.plugin = linear-spring-dashpot\n");
+  auto r4 = resolve(dir + "/s.ini", {"run.preset=" + dir + "/dt.ini", "contact.plugin=hertz-mindlin"});
+  CHECK_THAT(r4.preset.warnings.at(0), Contains("contact.plugin = linear-spring-dashpot") && Contains("has hertz-mindlin"));
+  // resolved.ini keeps the preset's values and does not apply it twice
+  write_file(dir + "/resolved.ini", r2.to_ini());
+  auto r5 = resolve(dir + "/resolved.ini");
+  CHECK(r5.find("contact")->params.real("kn") == 2e8);
+  CHECK(r5.preset.file.empty());
+  // bad presets
+  CHECK_THROWS_WITH(resolve(dir + "/s.ini", {"run.preset=nowhere.ini"}), Contains("[run] preset = nowhere.ini: no such preset file"));
+  write_file(dir + "/untitled.ini", "[run]\ndt_factor = 0.2\n");
+  CHECK_THROWS_WITH(resolve(dir + "/s.ini", {"run.preset=" + dir + "/untitled.ini"}), Contains("a preset needs [preset] title"));
+  write_file(dir + "/badbound.ini", "[preset]\ntitle = t\n[valid]\ndriver.gamma = 0.2 .. high\n");
+  CHECK_THROWS_WITH(resolve(dir + "/s.ini", {"run.preset=" + dir + "/badbound.ini"}),
+                    Contains("badbound.ini:4: [valid] driver.gamma = 0.2 .. high: expected LO .. HI"));
+  write_file(dir + "/nested.ini", "[preset]\ntitle = t\n[run]\npreset = fast.ini\n");
+  CHECK_THROWS_WITH(resolve(dir + "/s.ini", {"run.preset=" + dir + "/nested.ini"}), Contains("may not name another preset"));
+  write_file(dir + "/badkey.ini", "[preset]\ntitle = t\nspeed = 2\n");
+  CHECK_THROWS_WITH(resolve(dir + "/s.ini", {"run.preset=" + dir + "/badkey.ini"}), Contains("[preset] unknown key 'speed'"));
+  write_file(dir + "/badsec.ini", "[preset]\ntitle = t\n[contact]\nkm = 1\n");
+  CHECK_THROWS_WITH(resolve(dir + "/s.ini", {"run.preset=" + dir + "/badsec.ini"}), Contains("badsec.ini:4") && Contains("km"));
+}
+
 TEST_CASE("cross-field rules and bad physical input fail before any step runs", "[scenario][errors]") {
   SECTION("time step above the stable limit") {
     auto f = write_scenario("dt", scenario_text("duration = 0.001", "duration = 0.001\ndt = 2e-6"));

@@ -247,7 +247,7 @@ const std::vector<std::string>& summary_roots() {
   static const std::vector<std::string> roots = {
       "scenario", "title", "plugins", "time_step_s", "collision_time_s", "dt_over_collision_time",
       "status", "grains", "run", "performance", "drive", "saved_packing", "packing", "fluid",
-      "stability"};
+      "stability", "preset"};
   return roots;
 }
 

@@ -460,6 +460,9 @@ void write_results(const Matrix& m, const Folder& f, const std::vector<CellResul
     ax["replica"] = a.replica;
     ax["keys"] = a.keys;
     ax["labels"] = a.labels;
+    json vals = json::array();  // the first key's values as written (cells' "keys" hold the same text)
+    for (const auto& v : a.values.front()) vals.push_back(v.text);
+    ax["values"] = vals;
     axes.push_back(ax);
   }
   top["axes"] = axes;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <boost/program_options/parsers.hpp>
 #include <boost/program_options/variables_map.hpp>
 #include <fstream>
@@ -32,6 +33,10 @@ const OptionSet& run_options() {
         .boolean("allow_unstable", false,
                  "Run a time step past the solid integrator's stability limit (a chain of the "
                  "smallest grains) that check would refuse: stability tests, to see the failure")
+        .input_file("preset", "",
+                    "A preset (scenarios/presets/*.ini): cost knobs measured against the reference, "
+                    "applied over this scenario's keys (not over --set); check warns outside its "
+                    "measured region")
         .real("gravity", 9.81, "m/s^2", "Gravitational acceleration (acts along -y)",
               Range::non_negative())
         .string("save_packing", "",
@@ -321,7 +326,12 @@ std::string ResolvedScenario::to_ini() const {
     const OptionSet& opts = s.plugin ? s.plugin->options : run_options();
     for (const auto& spec : opts.specs()) {
       const Value& v = s.params.values().at(spec.name);
-      if (spec.input_file && !std::get<std::string>(v).empty())
+      if (!s.plugin && spec.name == "preset" && !std::get<std::string>(v).empty()) {
+        // its keys are written with the values it gave; applying it again would override what
+        // --set or a matrix gave over it
+        o << "preset =     # applied: " << fs::absolute(preset.file).lexically_normal().string() << "\n";
+        continue;
+      } else if (spec.input_file && !std::get<std::string>(v).empty())
         o << spec.name << " = " << fs::absolute(s.params.path(spec.name)).lexically_normal().string();
       else
         o << spec.name << " = " << format_value(v);
@@ -334,7 +344,124 @@ std::string ResolvedScenario::to_ini() const {
   return o.str();
 }
 
-ResolvedScenario resolve_scenario(const RawScenario& raw, const PluginRegistry& registry) {
+ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& registry);
+
+namespace {
+
+bool parse_number(const std::string& t, double& x) {
+  if (t.empty()) return false;
+  char* end = nullptr;
+  x = std::strtod(t.c_str(), &end);
+  return end && *end == '\0' && std::isfinite(x);
+}
+
+// Reads the preset a [run] preset key names and applies its keys to `raw` (those the scenario's
+// files set, or that nothing set; --set and matrix keys win).
+PresetInfo apply_preset(RawScenario& raw, std::vector<std::pair<std::string, std::string>>& bounds) {
+  PresetInfo info;
+  auto rit = raw.sections.find("run");
+  if (rit == raw.sections.end() || !rit->second.count("preset")) return info;
+  const RawValue pv = rit->second.at("preset");
+  if (pv.text.empty()) return info;
+  fs::path p = pv.text;
+  if (p.is_relative() && pv.origin.file != "command line" && !pv.origin.file.empty())
+    p = fs::path(pv.origin.file).parent_path() / p;
+  if (!fs::is_regular_file(p))
+    throw Error(pv.origin.describe() + ": [run] preset = " + pv.text + ": no such preset file (looked for " +
+                p.string() + "; the shipped ones are in scenarios/presets/)");
+  RawScenario pre = load_scenario(p);
+  info.file = p;
+  std::set<std::string> chain;
+  for (const auto& f : raw.chain) chain.insert(f.string());
+  for (const auto& name : pre.section_order) {
+    const auto& keys = pre.sections.at(name);
+    if (name == "preset") {
+      for (const auto& [k, v] : keys) {
+        if (k == "title") info.title = v.text;
+        else if (k == "speedup") info.speedup = v.text;
+        else if (k == "measured") info.measured = v.text;
+        else
+          throw Error(v.origin.describe() + ": [preset] unknown key '" + k +
+                      "' (title, speedup, measured)");
+      }
+      continue;
+    }
+    if (name == "valid" || name.rfind("valid.", 0) == 0) {
+      // [valid] driver.gamma = ... reads as section "valid.driver", key "gamma"
+      if (name == "valid")
+        for (const auto& [k, v] : keys)
+          throw Error(v.origin.describe() + ": [valid] " + k + ": write section.key (e.g. driver.gamma = 0.2 .. 0.3)");
+      for (const auto& [k, v] : keys) bounds.push_back({name.substr(6) + "." + k, v.text + "" + v.origin.describe()});
+      continue;
+    }
+    if (name == "run" && keys.count("preset"))
+      throw Error(keys.at("preset").origin.describe() + ": a preset may not name another preset");
+    for (const auto& [k, v] : keys) {
+      auto& sec = raw.sections[name];
+      auto it = sec.find(k);
+      if (it != sec.end() && !chain.count(it->second.origin.file)) continue;  // --set / matrix win
+      if (!raw.sections.count(name) || std::find(raw.section_order.begin(), raw.section_order.end(), name) == raw.section_order.end())
+        raw.section_order.push_back(name);
+      apply_override(raw, name, k, v);
+      info.applied.push_back(name + "." + k + " = " + v.text);
+    }
+  }
+  if (info.title.empty())
+    throw Error(p.string() + ": a preset needs [preset] title = ... (what it is, shown by check)");
+  return info;
+}
+
+// A resolved value as text or number, for the [valid] bounds.
+std::string value_text(const Value& v) { return format_value(v); }
+
+void check_bounds(const ResolvedScenario& s, const std::vector<std::pair<std::string, std::string>>& bounds,
+                  PresetInfo& info) {
+  for (const auto& [key, packed] : bounds) {
+    const std::string text = packed.substr(0, packed.find('\x1f'));
+    const std::string where = packed.substr(packed.find('\x1f') + 1);
+    const auto dot = key.rfind('.');
+    const std::string section = key.substr(0, dot), name = key.substr(dot + 1);
+    const ResolvedSection* sec = s.find(section);
+    std::string actual;
+    if (name == "plugin") actual = sec && sec->plugin ? sec->plugin->manifest->name : "(none)";
+    else if (sec && sec->params.has(name)) actual = value_text(sec->params.values().at(name));
+    else actual = "(not set)";
+    bool ok = false;
+    const auto dots = text.find("..");
+    if (dots != std::string::npos) {
+      double lo = 0, hi = 0, x = 0;
+      if (!parse_number(trim(text.substr(0, dots)), lo) || !parse_number(trim(text.substr(dots + 2)), hi))
+        throw Error(where + ": [valid] " + key + " = " + text + ": expected LO .. HI (numbers) or a list of values");
+      ok = parse_number(actual, x) && x >= lo * (1 - 1e-12) && x <= hi * (1 + 1e-12);
+    } else {
+      std::stringstream in(text);
+      std::string item;
+      while (std::getline(in, item, ',')) {
+        double a = 0, b = 0;
+        item = trim(item);
+        if (item == actual || (parse_number(item, a) && parse_number(actual, b) && a == b)) ok = true;
+      }
+    }
+    if (!ok)
+      info.warnings.push_back("preset " + info.file.filename().string() + " was measured for " + key + " = " + text +
+                              " (" + where + "); this scenario has " + actual +
+                              ": its accuracy here is not measured (docs/speed-accuracy.md)");
+  }
+}
+
+}  // namespace
+
+ResolvedScenario resolve_scenario(const RawScenario& raw_in, const PluginRegistry& registry) {
+  RawScenario raw = raw_in;
+  std::vector<std::pair<std::string, std::string>> bounds;
+  PresetInfo preset = apply_preset(raw, bounds);
+  ResolvedScenario out = resolve_sections(raw, registry);
+  out.preset = std::move(preset);
+  check_bounds(out, bounds, out.preset);
+  return out;
+}
+
+ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& registry) {
   ResolvedScenario out;
   out.file = raw.file;
   const std::vector<std::string> known = {"run",    "solid",       "contact",   "fluid",

@@ -308,6 +308,13 @@ std::string Simulation::check_report() const {
   o << "estimated wall  " << format_hms(F.estimated_wall_s) << " on one thread (at "
     << F.estimated_rate << " particle-steps/s, excluding initialisation)\n";
   if (!fluid_report_.empty()) o << fluid_report_;
+  if (!s.preset.file.empty()) {
+    o << "preset          " << s.preset.file.string() << ": " << s.preset.title << "\n";
+    if (!s.preset.speedup.empty()) o << "  speed-up      " << s.preset.speedup << "\n";
+    if (!s.preset.measured.empty()) o << "  measured      " << s.preset.measured << "\n";
+    for (const auto& a : s.preset.applied) o << "  sets          " << a << "\n";
+    for (const auto& w : s.preset.warnings) o << "  warning       " << w << "\n";
+  }
   o << "status          valid\n";
   return o.str();
 }
@@ -320,6 +327,12 @@ Summary Simulation::run(const fs::path& run_dir) {
   const auto& F = figures_;
   summary.set("scenario", I.scenario.file.string());
   summary.set("title", I.run.string("title"));
+  if (!I.scenario.preset.file.empty()) {
+    summary.set("preset.file", I.scenario.preset.file.string());
+    summary.set("preset.title", I.scenario.preset.title);
+    summary.set("preset.outside_measured_region", static_cast<long long>(I.scenario.preset.warnings.size()));
+    for (const auto& msg : I.scenario.preset.warnings) log.warn("{}", msg);
+  }
   for (const auto& sec : I.scenario.sections)
     if (sec.plugin) summary.set("plugins." + sec.name, std::string(sec.plugin->manifest->name));
   summary.set("time_step_s", F.dt);

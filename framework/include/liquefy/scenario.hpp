@@ -46,8 +46,21 @@ struct ResolvedSection {
   Params params;
 };
 
+// A preset ([run] preset = FILE): a scenario fragment that sets cost knobs, measured against a
+// reference (docs/speed-accuracy.md), with the region where it was measured.
+//   [preset]            title = ..., speedup = ..., measured = ... (free text, shown by check)
+//   [SECTION] key = v   keys applied over the scenario's files (not over --set or a matrix's)
+//   [valid]             section.key = lo .. hi   or   section.key = a, b   (the measured region)
+struct PresetInfo {
+  std::filesystem::path file;  // empty: no preset
+  std::string title, speedup, measured;
+  std::vector<std::string> applied;   // section.key = value, in file order
+  std::vector<std::string> warnings;  // bounds of [valid] the scenario lies outside of
+};
+
 struct ResolvedScenario {
   std::filesystem::path file;
+  PresetInfo preset;
   std::vector<ResolvedSection> sections;
   const ResolvedSection* find(const std::string& name) const;
   std::vector<const ResolvedSection*> with_prefix(const std::string& prefix) const;
@@ -60,6 +73,8 @@ const OptionSet& run_options();
 
 // Validates every section against its plugin's declaration: unknown sections, plugins and keys
 // (with suggestions), wrong types, out-of-range values. Nothing is allocated or run.
+// A [run] preset is applied first (its keys over the files' keys), and its [valid] bounds
+// checked on the resolved values (ResolvedScenario::preset.warnings).
 ResolvedScenario resolve_scenario(const RawScenario& raw, const PluginRegistry& registry);
 
 // Parses the values of one section against a declaration (used by resolve_scenario and tests).
