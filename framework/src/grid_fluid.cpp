@@ -124,9 +124,12 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
     << (cs.assumed_phi0 ? " assumed" : "") << ")\n";
   if (h > 0) {
     const double td = h * h / D;
+    check_td_ = td;
+    check_D_ = D;
     o << "  t_d           " << td << " s (h = " << h << " m)\n";
     if (in.period > 0) {
       const double De = td / in.period;
+      check_de_ = De;
       o << "  De            " << De << " (t_d / T)\n";
       if (drained() && De > 0.1)
         o << "  WARNING       De = " << De << " is not << 1 (threshold 0.1): the drained model "
@@ -174,6 +177,11 @@ void GridFluid::summarize(Summary& s) const {
   s.set("fluid.dx_m", grid_.dx());
   s.set("fluid.dy_m", grid_.dy());
   if (perm_) s.set("fluid.permeability", perm_->describe());
+  if (check_td_ > 0) {
+    s.set("fluid.D_m2_per_s", check_D_);
+    s.set("fluid.t_d_s", check_td_);
+    if (check_de_ > 0) s.set("fluid.De", check_de_);
+  }
 }
 
 }  // namespace liquefy

@@ -256,7 +256,7 @@ Plan validate(const Matrix& m, const Folder& f, const PluginRegistry& reg, int t
     plan.results[i].params = params_of(p.resolved);
     const bool inputs_ready = c.upstream.empty() || upstream_complete(m, c, f);
     if (inputs_ready) plan.hashes[i] = p.hash;
-    if (full && c.upstream.empty()) {
+    if (full && inputs_ready) {  // a later stage once its inputs exist (a resumed matrix)
       try {
         Simulation sim(p.resolved, reg, quiet);
         plan.results[i].estimate_s = sim.figures().estimated_wall_s;

@@ -69,6 +69,8 @@ class GridFluid : public FluidModel {
   double rho_f_, level_, spacing_, phi_c_;
   const PermeabilityLaw* perm_ = nullptr;
   std::vector<double> kappa_, div_, gx_, gy_, buoy_;
+  // The check's dimensionless numbers, kept for summary.json (check runs before every run)
+  mutable double check_td_ = 0, check_de_ = 0, check_D_ = 0;
 };
 
 }  // namespace liquefy
