@@ -242,6 +242,18 @@ TEST_CASE("cross-field rules and bad physical input fail before any step runs", 
     write_file(f, text);
     CHECK_THROWS_WITH(construct(resolve(f)), Contains(dir + "/p.txt:3") && Contains("radius must be > 0"));
   }
+  SECTION("a step past velocity Verlet's stability limit (a chain of the smallest grains)") {
+    auto f = write_scenario("verlet", scenario_text());
+    // the chain's limit at Table I damping is 0.753 sqrt(m_min/k_n) (docs/speed-accuracy.md)
+    const std::vector<std::string> sets = {"run.max_dt_ratio=0.63", "run.dt_factor=0.8"};
+    CHECK_THROWS_WITH(construct(resolve(f, sets)),
+                      Contains("[run] dt_factor = 0.8") && Contains("past the integrator's stability limit") &&
+                          Contains("allow_unstable"));
+    auto with = sets;
+    with.push_back("run.allow_unstable=true");
+    CHECK_NOTHROW(construct(resolve(f, with)));
+    CHECK_NOTHROW(construct(resolve(f, {"run.max_dt_ratio=0.63", "run.dt_factor=0.7"})));
+  }
   SECTION("frequency and gamma both given") {
     auto f = write_scenario("fg", scenario_text("gamma = 0.25", "gamma = 0.25\nfrequency = 10"));
     CHECK_THROWS_WITH(construct(resolve(f)), Contains("give exactly one of frequency or gamma"));
