@@ -54,7 +54,7 @@ struct ResolvedSection {
 struct PresetInfo {
   std::filesystem::path file;  // empty: no preset
   std::string title, speedup, measured;
-  std::vector<std::string> applied;   // section.key = value, in file order
+  std::vector<std::string> applied;   // section.key = value, by section and key
   std::vector<std::string> warnings;  // bounds of [valid] the scenario lies outside of
 };
 
