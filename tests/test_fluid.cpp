@@ -310,9 +310,13 @@ TEST_CASE("check prints the fluid's derived figures and warns where models break
   auto out = check_output(f);
   for (const char* s : {"D ", "t_d", "De", "stability", "u_sy", "u_front", "front crosses"})
     CHECK_THAT(out, Contains(s));
-  // drained where De is not << 1: a fluid 1000 x more compressible (t_d, De x 1000)
+  // drained past its measured validity (De <= 0.0105, docs/speed-accuracy.md section 4): a
+  // fluid 1000 x more compressible (t_d, De x 1000)
   auto warn = check_output(f, {"fluid.plugin=drained", "fluid.beta=4.5e-7"});
-  CHECK_THAT(warn, Contains("is not << 1"));
+  CHECK_THAT(warn, Contains("past the drained model's measured validity (De <= 0.0105") && Contains("use dpp"));
+  // the advice: dpp where drained would serve, and where it would not
+  CHECK_THAT(check_output(f, {"fluid.plugin=dpp"}), Contains("advice        drained would serve at this De"));
+  CHECK_THAT(check_output(f, {"fluid.plugin=dpp", "fluid.beta=4.5e-7"}), Contains("advice        dpp is needed at this De"));
   // a coupling interval beyond the grains' Darcy relaxation time is refused
   CHECK_THROWS_WITH(check_output(f, {"fluid.every=2000"}),
                     Contains("exceeds the grains' Darcy relaxation time") &&

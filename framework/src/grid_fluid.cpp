@@ -102,6 +102,14 @@ GridFluid::CheckState GridFluid::check_state(const FluidCheckInput& in) const {
   return c;
 }
 
+namespace {
+// The drained model against dpp, measured (docs/speed-accuracy.md, section 4).
+constexpr double kDrainedMaxDe = 0.0105;
+constexpr const char* kDrainedEvidence =
+    "measured at the chaotic noise of dpp up to De = 0.0105, 29-78 % off from De = 0.052";
+constexpr const char* kDrainedCost = "0.75-0.9x";
+}  // namespace
+
 std::string GridFluid::check_report(const FluidCheckInput& in) const {
   std::ostringstream o;
   o.precision(4);
@@ -131,13 +139,25 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
       const double De = td / in.period;
       check_de_ = De;
       o << "  De            " << De << " (t_d / T)\n";
-      if (drained() && De > 0.1)
-        o << "  WARNING       De = " << De << " is not << 1 (threshold 0.1): the drained model "
-          << "drops the storage term that matters here; use dpp\n";
+      // Which model the scene needs, from the measured charts (docs/speed-accuracy.md,
+      // section 4: drained against dpp on the narrow paper layer over De).
+      if (drained() && De > kDrainedMaxDe)
+        o << "  WARNING       De = " << De << " is past the drained model's measured validity (De <= "
+          << kDrainedMaxDe << ": " << kDrainedEvidence << "): it drops the storage term that "
+          << "matters here; use dpp\n";
+      else if (!drained() && De <= kDrainedMaxDe)
+        o << "  advice        drained would serve at this De (" << kDrainedEvidence << ", for "
+          << kDrainedCost << " of dpp's wall time on the paper layer; docs/speed-accuracy.md, section 4)\n";
+      else if (!drained())
+        o << "  advice        dpp is needed at this De (drained is measured valid up to De = "
+          << kDrainedMaxDe << ")\n";
     }
-    if (dtc > 0.1 * td)
-      o << "  WARNING       coupling interval " << dtc << " s exceeds a tenth of the diffusion "
-        << "time " << td << " s: the pressure lags the grains; lower [fluid] every\n";
+    // Measured (docs/speed-accuracy.md, section 3): coupling intervals up to 0.5 t_d (every 100
+    // steps; the `faster` preset) kept the paper case's observables within the chaotic noise.
+    if (dtc > 0.5 * td)
+      o << "  WARNING       coupling interval " << dtc << " s exceeds half the diffusion "
+        << "time " << td << " s (measured harmless up to 0.5 t_d): the pressure lags the grains; "
+        << "lower [fluid] every\n";
   }
   o << "  stability     D dt_c / dx^2 = " << D * dtc / (dx * dx) << " (explicit diffusion "
     << "would need <= 0.25; CVODE's BDF is implicit)\n";
