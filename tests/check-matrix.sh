@@ -42,6 +42,7 @@ cat > "$work/blow.ini" <<INI
 scenario = $src/tests/data/small-layer.ini
 run.duration = 0.005
 run.max_dt_ratio = 0.63
+run.allow_unstable = true
 
 [axis.dt]
 run.dt = 2.6e-7, 3.2e-6

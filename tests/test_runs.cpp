@@ -102,7 +102,7 @@ TEST_CASE("runtime guard: a blow-up stops the run naming step, time and grain, o
   // dt = 0.61 t_c on the small layer: the contacts gain energy at every step (Verlet is stable
   // only for omega dt < 2 on each contact, and the pairs' stiffness adds up in a packing).
   const std::string dir = temp_dir("guard");
-  auto r = cli("run " + kSmall + " --set run.dt=3.2e-6 --set run.max_dt_ratio=0.63 --set run.duration=0.05 --out " +
+  auto r = cli("run " + kSmall + " --set run.dt=3.2e-6 --set run.max_dt_ratio=0.63 --set run.allow_unstable=true --set run.duration=0.05 --out " +
                dir + "/blow --quiet");
   INFO(r.out);
   CHECK(r.status == 1);
