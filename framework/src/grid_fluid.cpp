@@ -152,8 +152,8 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
         o << "  advice        dpp is needed at this De (drained is measured valid up to De = "
           << kDrainedMaxDe << ")\n";
     }
-    // Measured (docs/speed-accuracy.md, section 3): coupling intervals up to 0.5 t_d (every 100
-    // steps; the `faster` preset) kept the paper case's observables within the chaotic noise.
+    // Measured (docs/speed-accuracy.md, section 3): coupling intervals up to 0.49 t_d (the
+    // `faster` preset; every 100 steps is 0.12 t_d) kept the paper case's observables in the noise.
     if (dtc > 0.5 * td)
       o << "  WARNING       coupling interval " << dtc << " s exceeds half the diffusion "
         << "time " << td << " s (measured harmless up to 0.5 t_d): the pressure lags the grains; "
