@@ -71,6 +71,9 @@ add_test(NAME plot_matrix
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-plot-matrix.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/plot-matrix-test)
 set_tests_properties(plot_matrix PROPERTIES SKIP_RETURN_CODE 77 LABELS matrix)
+# SIGTERM / SIGINT stop a run with its outputs and an "interrupted" summary (issue 12).
+add_test(NAME run_interrupt COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-interrupt.sh $<TARGET_FILE:liquefy>
+         ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/interrupt-test)
 # The shipped presets apply to the case they were measured on and warn outside it.
 add_test(NAME presets COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-presets.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR})
 # Speed against accuracy on a tiny one-knob-at-a-time matrix (tools/work-precision).

@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <fstream>
 #include <sstream>
 
@@ -16,6 +17,37 @@
 namespace fs = std::filesystem;
 
 namespace liquefy {
+
+namespace {
+
+// SIGINT and SIGTERM during a run stop it between two steps: the outputs are flushed, the
+// summary is written with "status": "interrupted at t = ...", and the process then dies by the
+// same signal (a shell, a batch system or the matrix runner sees what it sent).
+volatile std::sig_atomic_t g_stop_signal = 0;
+extern "C" void on_stop_signal(int sig) { g_stop_signal = sig; }
+
+struct StopSignals {
+  using Handler = void (*)(int);
+  Handler old_int, old_term;
+  StopSignals() {
+    g_stop_signal = 0;
+    old_int = std::signal(SIGINT, on_stop_signal);
+    old_term = std::signal(SIGTERM, on_stop_signal);
+    // a signal the parent chose to ignore (nohup, a background job's SIGINT) stays ignored
+    if (old_int == SIG_IGN) std::signal(SIGINT, SIG_IGN);
+    if (old_term == SIG_IGN) std::signal(SIGTERM, SIG_IGN);
+  }
+  ~StopSignals() {
+    std::signal(SIGINT, old_int == SIG_ERR ? SIG_DFL : old_int);
+    std::signal(SIGTERM, old_term == SIG_ERR ? SIG_DFL : old_term);
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+};
+
+const char* stop_signal_name(int sig) { return sig == SIGINT ? "SIGINT" : "SIGTERM"; }
+
+}  // namespace
 
 // Throughput assumed by `liquefy check` for its wall-time estimate: the single-thread figure
 // measured by bench/dem-throughput on the paper layer (4.27e7, docs/performance.md), rounded
@@ -426,8 +458,19 @@ Summary Simulation::run(const fs::path& run_dir) {
   auto t_last = t_start;
   long long last_step = 0;
   std::string status = "completed";
+  StopSignals stop_signals;
+  int stopped_by = 0;
   try {
     for (long long k = 0; k < steps; ++k) {
+      if (g_stop_signal) {
+        stopped_by = g_stop_signal;
+        std::ostringstream m;
+        m << "interrupted at t = " << w.time << " s (step " << w.step << ") by "
+          << stop_signal_name(stopped_by);
+        status = m.str();
+        log.warn("{}: writing the outputs so far", status);
+        break;
+      }
       I.step(walls, true);
       for (auto& d : I.diags) {
         bool due = d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * I.dt;
@@ -520,6 +563,12 @@ Summary Simulation::run(const fs::path& run_dir) {
     log.info("packing saved to {}", p.string());
   }
   summary.write(run_dir / "summary.json");
+  if (stopped_by) {
+    log.warn("{}: outputs in {}", status, run_dir.string());
+    log.flush();
+    std::signal(stopped_by, SIG_DFL);
+    std::raise(stopped_by);
+  }
   if (status != "completed") throw Error(status + " (outputs up to then kept in " +
                                          run_dir.string() + ")");
   log.info("done: {} steps in {:.1f} s ({:.3g} particle-steps/s)", w.step, run_wall,
