@@ -74,6 +74,10 @@ set_tests_properties(plot_matrix PROPERTIES SKIP_RETURN_CODE 77 LABELS matrix)
 # SIGTERM / SIGINT stop a run with its outputs and an "interrupted" summary (issue 12).
 add_test(NAME run_interrupt COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-interrupt.sh $<TARGET_FILE:liquefy>
          ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/interrupt-test)
+# A disk that fills up during a run: a summary with its status, CSVs cut to whole rows (root).
+add_test(NAME full_disk COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-full-disk.sh $<TARGET_FILE:liquefy>
+         ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/full-disk-test)
+set_tests_properties(full_disk PROPERTIES SKIP_RETURN_CODE 77)
 # The shipped presets apply to the case they were measured on and warn outside it.
 add_test(NAME presets COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-presets.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR})
 # Speed against accuracy on a tiny one-knob-at-a-time matrix (tools/work-precision).

@@ -440,7 +440,9 @@ TEST_CASE("bad diagnostic input is refused before the run starts", "[diagnostic]
                          " --set diagnostic.s.plugin=snapshots --set diagnostic.s.folder=resolved.ini/x");
     CHECK(r.status != 0);
     CHECK_THAT(r.out, Contains("[diagnostic.s] folder = resolved.ini/x") && Contains("cannot write snapshots"));
-    CHECK_FALSE(fs::exists(dir + "/run2/summary.json"));
+    // the summary says why (its space was reserved before the diagnostics started)
+    CHECK_THAT(slurp(dir + "/run2/summary.json"), Contains("\"status\": \"failed before the first step: ") &&
+                                                      Contains("cannot write snapshots"));
   }
   SECTION("list options: trailing comma, non-finite values") {
     Result r = cli("check " + small + dpp + " --set diagnostic.p.plugin=probes --set diagnostic.p.depths=0.03,");

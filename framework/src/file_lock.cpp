@@ -45,11 +45,20 @@ void write_file_atomic(const fs::path& p, const std::string& text) {
     std::ofstream o(tmp, std::ios::binary);
     o << text;
     o.flush();
-    if (!o) throw Error("cannot write " + tmp.string() + " (permission denied or disk full)");
+    if (!o) {
+      o.close();
+      std::error_code rm;
+      fs::remove(tmp, rm);  // no partial file left behind; what was at p stays
+      throw Error("cannot write " + p.string() + " (permission denied or disk full)");
+    }
   }
   std::error_code ec;
   fs::rename(tmp, p, ec);
-  if (ec) throw Error("cannot write " + p.string() + ": " + ec.message());
+  if (ec) {
+    std::error_code rm;
+    fs::remove(tmp, rm);
+    throw Error("cannot write " + p.string() + ": " + ec.message());
+  }
 }
 
 }  // namespace liquefy

@@ -1,5 +1,9 @@
 #include "liquefy/output.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <functional>
@@ -7,6 +11,7 @@
 #include <sstream>
 
 #include "liquefy/error.hpp"
+#include "liquefy/file_lock.hpp"
 #include "liquefy/world.hpp"
 
 namespace fs = std::filesystem;
@@ -16,7 +21,26 @@ namespace liquefy {
 TimeSeries::TimeSeries(fs::path file) : file_(std::move(file)) {}
 
 TimeSeries::~TimeSeries() {
-  if (out_.is_open() && !pending_.empty()) out_.write(pending_.data(), static_cast<std::streamsize>(pending_.size()));
+  try {
+    if (out_.is_open() && !pending_.empty()) write_pending();
+  } catch (const std::exception&) {  // best effort here; flush() reports failures
+  }
+}
+
+void TimeSeries::write_pending() {
+  out_.write(pending_.data(), static_cast<std::streamsize>(pending_.size()));
+  out_.flush();
+  if (out_) {
+    good_ += pending_.size();
+    pending_.clear();
+    return;
+  }
+  // A full disk took part of the chunk: cut the file back to its last whole row.
+  out_.close();
+  std::error_code ec;
+  fs::resize_file(file_, good_, ec);
+  pending_.clear();
+  throw Error("cannot write " + file_.string() + " (disk full or removed?)");
 }
 
 void TimeSeries::columns(const std::vector<std::string>& names) {
@@ -28,6 +52,7 @@ void TimeSeries::columns(const std::vector<std::string>& names) {
   out_ << "\n";
   out_.flush();  // a run killed before its first flush still leaves a header
   if (!out_) throw Error("cannot write " + file_.string() + " (disk full or removed?)");
+  good_ = static_cast<std::uintmax_t>(out_.tellp());
 }
 
 void TimeSeries::row(double t, const std::vector<double>& values) {
@@ -48,10 +73,7 @@ void TimeSeries::row(double t, const std::vector<double>& values) {
 
 void TimeSeries::flush() {
   if (!out_.is_open()) return;
-  out_.write(pending_.data(), static_cast<std::streamsize>(pending_.size()));
-  pending_.clear();
-  out_.flush();
-  if (!out_) throw Error("cannot write " + file_.string() + " (disk full or removed?)");
+  write_pending();
 }
 
 // ------------------------------------------------------------------ summary
@@ -169,10 +191,39 @@ std::string Summary::to_json() const {
   return o.str();
 }
 
+namespace {
+bool write_all(int fd, const std::string& text) {
+  std::size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = ::pwrite(fd, text.data() + done, text.size() - done, static_cast<off_t>(done));
+    if (n <= 0) return false;
+    done += static_cast<std::size_t>(n);
+  }
+  return true;
+}
+}  // namespace
+
 void Summary::write(const fs::path& file) const {
-  std::ofstream out(file);
-  if (!out) throw Error(file.string() + ": cannot open for writing");
-  out << to_json();
+  const std::string text = to_json();
+  const int fd = ::open(file.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd >= 0) {
+    struct stat st {};
+    const bool fits = ::fstat(fd, &st) == 0 && static_cast<std::size_t>(st.st_size) >= text.size();
+    // in place over the reserved blocks: no new space needed; the padding is cut off after
+    const bool ok = fits && write_all(fd, text) && ::ftruncate(fd, static_cast<off_t>(text.size())) == 0 &&
+                    ::fsync(fd) == 0;
+    ::close(fd);
+    if (ok) return;
+  }
+  write_file_atomic(file, text);
+}
+
+void Summary::reserve(const fs::path& file, std::size_t bytes) {
+  std::string text =
+      "{\n  \"status\": \"started: a run still going, or one killed before it could write its end "
+      "(SIGKILL, power loss)\"\n}\n";
+  if (text.size() < bytes) text.append(bytes - text.size(), ' ');
+  write_file_atomic(file, text);
 }
 
 // ------------------------------------------------------------------ packings

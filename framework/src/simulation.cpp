@@ -440,15 +440,25 @@ Summary Simulation::run(const fs::path& run_dir) {
   walls(0.0);
   if (I.fluid) I.fluid->update(w, 0.0, 0.0);
   I.solid->compute_forces(w, I.dt);
-  for (auto& d : I.diags) {
-    d.ctx.reset(new DiagnosticContext{w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, run_dir,
-                                      d.name});
-    d.series = TimeSeries(run_dir / (d.name + ".csv"));
-    d.obj->start(*d.ctx, d.series);
-  }
-  for (auto& d : I.diags) {
-    d.obj->execute(*d.ctx, d.series);
-    d.next = d.interval;
+  // The summary's space is set aside before any output: a disk that fills up during the run
+  // still gets its summary (and its status) at the end.
+  Summary::reserve(run_dir / "summary.json", 256 * 1024);
+  try {
+    for (auto& d : I.diags) {
+      d.ctx.reset(new DiagnosticContext{w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, run_dir,
+                                        d.name});
+      d.series = TimeSeries(run_dir / (d.name + ".csv"));
+      d.obj->start(*d.ctx, d.series);
+    }
+    for (auto& d : I.diags) {
+      d.obj->execute(*d.ctx, d.series);
+      d.next = d.interval;
+    }
+  } catch (const std::exception& e) {  // the summary says why, not "started"
+    Summary failed = summary;
+    failed.set("status", std::string("failed before the first step: ") + e.what());
+    failed.write(run_dir / "summary.json");
+    throw;
   }
 
   const SolidStats st0 = I.solid->stats();  // the preparation's share is not the run's

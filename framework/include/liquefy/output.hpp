@@ -31,6 +31,8 @@ class TimeSeries {
   std::string pending_;      // whole rows not yet written
   std::ostringstream line_;  // one row being formatted (kept: no allocation per row)
   std::size_t rows_ = 0;
+  std::uintmax_t good_ = 0;  // bytes on disk that end at a row boundary
+  void write_pending();      // whole rows to the file; on failure the file is cut back to good_
 };
 
 // Ordered, nested key/value record written as JSON.
@@ -40,7 +42,13 @@ class Summary {
   void set(const std::string& key, Scalar v);  // "a.b.c" nests
   void set(const std::string& key, const std::vector<double>& v);
   std::string to_json() const;
+  // Writes the JSON whole: over the space reserve() set aside when it fits (so it succeeds on
+  // a disk that filled up since), else to a temporary file renamed over `file`; a failed write
+  // leaves what was there (never a truncated file) and throws naming the file.
   void write(const std::filesystem::path& file) const;
+  // Writes a placeholder summary ("status": "started: ...") padded to `bytes`: the space the
+  // final summary is written into at the end of a run.
+  static void reserve(const std::filesystem::path& file, std::size_t bytes);
   const Scalar* get(const std::string& key) const;
   const std::vector<double>* get_vector(const std::string& key) const;
 
