@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# CTest full_disk: a run whose disk fills up part way (a 400 KiB tmpfs) stops with a message
+# CTest full_disk: a run whose disk fills up part way (a 320 KiB tmpfs) stops with a message
 # naming the file and the cause, keeps a summary.json whose status says so (its space was set
 # aside before the first output), and CSVs cut back to their last whole row; a disk too small
 # for that reserve is refused before the run starts, leaving no partial files. Needs root (it
@@ -9,12 +9,12 @@ set -euo pipefail
 cli=$1 src=$(cd "$2" && pwd) work=$3
 rm -rf "$work" && mkdir -p "$work/disk"
 work=$(cd "$work" && pwd)
-if [[ $(id -u) -ne 0 ]] || ! mount -t tmpfs -o size=400k tmpfs "$work/disk" 2>/dev/null; then
+if [[ $(id -u) -ne 0 ]] || ! mount -t tmpfs -o size=320k tmpfs "$work/disk" 2>/dev/null; then
   echo "needs root and tmpfs mounts: skipped"; exit 77
 fi
 trap 'umount "$work/disk" 2>/dev/null || true' EXIT
 rc=0
-"$cli" run "$src/tests/data/small-layer.ini" --set run.duration=5 --out "$work/disk/run" --quiet \
+"$cli" run "$src/tests/data/small-layer.ini" --set run.duration=5 --set diagnostic.compaction.interval=2e-6 --out "$work/disk/run" --quiet \
   > "$work/full.log" 2>&1 || rc=$?
 [[ $rc -ne 0 ]] || { cat "$work/full.log"; echo "a run on a full disk reported success"; exit 1; }
 grep -q "cannot write $work/disk/run/compaction.csv (disk full" "$work/full.log" || { cat "$work/full.log"; exit 1; }
