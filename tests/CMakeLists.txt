@@ -80,6 +80,14 @@ add_test(NAME full_disk COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-full-disk.sh $
 set_tests_properties(full_disk PROPERTIES SKIP_RETURN_CODE 77)
 # The shipped presets apply to the case they were measured on and warn outside it.
 add_test(NAME presets COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-presets.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR})
+# docs/speed-accuracy.md's two plot commands, on the matrices the suite ran above.
+set_tests_properties(matrix_accuracy-restitution PROPERTIES FIXTURES_SETUP restitution_runs)
+set_tests_properties(matrix_stability-verlet PROPERTIES FIXTURES_SETUP verlet_runs)
+add_test(NAME speed_accuracy_plots
+  COMMAND sh -c "/usr/bin/python3 -c 'import numpy, matplotlib' 2>/dev/null || exit 77; tools/plot-matrix '${PROJECT_BINARY_DIR}/matrix-tests/accuracy-restitution' --y collision.restitution --x dt --lines velocity --logx && tools/plot-matrix '${PROJECT_BINARY_DIR}/matrix-tests/stability-verlet' --y compaction.ke_max_j --x f --lines case --logy"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(speed_accuracy_plots PROPERTIES SKIP_RETURN_CODE 77 LABELS matrix
+                     FIXTURES_REQUIRED "restitution_runs;verlet_runs")
 # Speed against accuracy on a tiny one-knob-at-a-time matrix (tools/work-precision).
 add_test(NAME work_precision
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-work-precision.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}

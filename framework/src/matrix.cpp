@@ -92,13 +92,6 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
-bool read_number(const std::string& s, double& v) {
-  if (s.empty()) return false;
-  char* e = nullptr;
-  v = std::strtod(s.c_str(), &e);
-  return e && *e == '\0' && std::isfinite(v);
-}
-
 // Formats a generated value so that it reads back exactly and looks as a person would write it.
 std::string format_number(double v) {
   char buf[40];

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <boost/program_options/value_semantic.hpp>
 #include <cmath>
+#include <cstdlib>
 #include <sstream>
 
 #include "liquefy/error.hpp"
@@ -208,6 +209,13 @@ const Origin& Params::origin(const std::string& key) const {
 bool Params::is_default(const std::string& key) const {
   return origin(key).file == "default" ||
          std::find(default_valued_.begin(), default_valued_.end(), key) != default_valued_.end();
+}
+
+bool read_number(const std::string& s, double& v) {
+  if (s.empty()) return false;
+  char* e = nullptr;
+  v = std::strtod(s.c_str(), &e);
+  return e && *e == '\0' && std::isfinite(v);
 }
 
 std::string format_value(const Value& v) {

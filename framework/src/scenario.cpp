@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <boost/program_options/parsers.hpp>
 #include <boost/program_options/variables_map.hpp>
 #include <fstream>
@@ -348,16 +347,9 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
 
 namespace {
 
-bool parse_number(const std::string& t, double& x) {
-  if (t.empty()) return false;
-  char* end = nullptr;
-  x = std::strtod(t.c_str(), &end);
-  return end && *end == '\0' && std::isfinite(x);
-}
-
 // Reads the preset a [run] preset key names and applies its keys to `raw` (those the scenario's
 // files set, or that nothing set; --set and matrix keys win).
-PresetInfo apply_preset(RawScenario& raw, std::vector<std::pair<std::string, std::string>>& bounds) {
+PresetInfo apply_preset(RawScenario& raw, std::vector<std::pair<std::string, RawValue>>& bounds) {
   PresetInfo info;
   auto rit = raw.sections.find("run");
   if (rit == raw.sections.end() || !rit->second.count("preset")) return info;
@@ -391,17 +383,15 @@ PresetInfo apply_preset(RawScenario& raw, std::vector<std::pair<std::string, std
       if (name == "valid")
         for (const auto& [k, v] : keys)
           throw Error(v.origin.describe() + ": [valid] " + k + ": write section.key (e.g. driver.gamma = 0.2 .. 0.3)");
-      for (const auto& [k, v] : keys) bounds.push_back({name.substr(6) + "." + k, v.text + "" + v.origin.describe()});
+      for (const auto& [k, v] : keys) bounds.push_back({name.substr(6) + "." + k, v});
       continue;
     }
     if (name == "run" && keys.count("preset"))
       throw Error(keys.at("preset").origin.describe() + ": a preset may not name another preset");
     for (const auto& [k, v] : keys) {
-      auto& sec = raw.sections[name];
-      auto it = sec.find(k);
-      if (it != sec.end() && !chain.count(it->second.origin.file)) continue;  // --set / matrix win
-      if (!raw.sections.count(name) || std::find(raw.section_order.begin(), raw.section_order.end(), name) == raw.section_order.end())
-        raw.section_order.push_back(name);
+      if (auto sec = raw.sections.find(name); sec != raw.sections.end())
+        if (auto it = sec->second.find(k); it != sec->second.end() && !chain.count(it->second.origin.file))
+          continue;  // --set / matrix win
       apply_override(raw, name, k, v);
       info.applied.push_back(name + "." + k + " = " + v.text);
     }
@@ -411,35 +401,32 @@ PresetInfo apply_preset(RawScenario& raw, std::vector<std::pair<std::string, std
   return info;
 }
 
-// A resolved value as text or number, for the [valid] bounds.
-std::string value_text(const Value& v) { return format_value(v); }
-
-void check_bounds(const ResolvedScenario& s, const std::vector<std::pair<std::string, std::string>>& bounds,
+void check_bounds(const ResolvedScenario& s, const std::vector<std::pair<std::string, RawValue>>& bounds,
                   PresetInfo& info) {
-  for (const auto& [key, packed] : bounds) {
-    const std::string text = packed.substr(0, packed.find('\x1f'));
-    const std::string where = packed.substr(packed.find('\x1f') + 1);
+  for (const auto& [key, bound] : bounds) {
+    const std::string& text = bound.text;
+    const std::string where = bound.origin.describe();
     const auto dot = key.rfind('.');
     const std::string section = key.substr(0, dot), name = key.substr(dot + 1);
     const ResolvedSection* sec = s.find(section);
     std::string actual;
     if (name == "plugin") actual = sec && sec->plugin ? sec->plugin->manifest->name : "(none)";
-    else if (sec && sec->params.has(name)) actual = value_text(sec->params.values().at(name));
+    else if (sec && sec->params.has(name)) actual = format_value(sec->params.values().at(name));
     else actual = "(not set)";
     bool ok = false;
     const auto dots = text.find("..");
     if (dots != std::string::npos) {
       double lo = 0, hi = 0, x = 0;
-      if (!parse_number(trim(text.substr(0, dots)), lo) || !parse_number(trim(text.substr(dots + 2)), hi))
+      if (!read_number(trim(text.substr(0, dots)), lo) || !read_number(trim(text.substr(dots + 2)), hi))
         throw Error(where + ": [valid] " + key + " = " + text + ": expected LO .. HI (numbers) or a list of values");
-      ok = parse_number(actual, x) && x >= lo * (1 - 1e-12) && x <= hi * (1 + 1e-12);
+      ok = read_number(actual, x) && x >= lo * (1 - 1e-12) && x <= hi * (1 + 1e-12);
     } else {
       std::stringstream in(text);
       std::string item;
       while (std::getline(in, item, ',')) {
         double a = 0, b = 0;
         item = trim(item);
-        if (item == actual || (parse_number(item, a) && parse_number(actual, b) && a == b)) ok = true;
+        if (item == actual || (read_number(item, a) && read_number(actual, b) && a == b)) ok = true;
       }
     }
     if (!ok)
@@ -453,7 +440,7 @@ void check_bounds(const ResolvedScenario& s, const std::vector<std::pair<std::st
 
 ResolvedScenario resolve_scenario(const RawScenario& raw_in, const PluginRegistry& registry) {
   RawScenario raw = raw_in;
-  std::vector<std::pair<std::string, std::string>> bounds;
+  std::vector<std::pair<std::string, RawValue>> bounds;
   PresetInfo preset = apply_preset(raw, bounds);
   ResolvedScenario out = resolve_sections(raw, registry);
   out.preset = std::move(preset);

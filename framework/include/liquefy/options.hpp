@@ -112,6 +112,8 @@ class Params {
 };
 
 std::string format_value(const Value& v);
+// The whole text as one finite number (strtod, nothing left over).
+bool read_number(const std::string& text, double& v);
 
 // Edit distance based "did you mean" helper; empty when nothing is close.
 std::string closest_match(const std::string& word, const std::vector<std::string>& candidates);

@@ -42,9 +42,9 @@ class Summary {
   void set(const std::string& key, Scalar v);  // "a.b.c" nests
   void set(const std::string& key, const std::vector<double>& v);
   std::string to_json() const;
-  // Writes the JSON whole: over the space reserve() set aside when it fits (so it succeeds on
-  // a disk that filled up since), else to a temporary file renamed over `file`; a failed write
-  // leaves what was there (never a truncated file) and throws naming the file.
+  // Writes the JSON: over the space reserve() set aside when it fits (so it succeeds on a
+  // disk that filled up since; only a crash during those few kilobytes could tear it), else to
+  // a temporary file renamed over `file`, which a failure leaves as it was (then it throws).
   void write(const std::filesystem::path& file) const;
   // Writes a placeholder summary ("status": "started: ...") padded to `bytes`: the space the
   // final summary is written into at the end of a run.

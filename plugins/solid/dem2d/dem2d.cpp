@@ -14,8 +14,8 @@
 //
 // Damping velocity: the forces of step n+1 are computed after the drift, when the velocities
 // are those of the half step n+1/2, so a velocity-dependent force (the normal dashpot) lags by
-// half a step and the restitution is first order in dt (-4.3 % at the paper's step, docs/
-// speed-accuracy.md). `damping_velocity = extrapolated` hands the law the normal relative
+// half a step and the restitution is first order in dt (-2.0 % mean at the paper's step,
+// docs/speed-accuracy.md section 1). `damping_velocity = extrapolated` hands the law the normal relative
 // velocity at n+1 extrapolated from the half kick, v_{n+1} ~ v_{n+1/2} + (dt/2) a_n (second
 // order); the tangential velocity stays the half step's, whose dt-multiple is the exact
 // tangential displacement of the step (the incremental spring needs that, not v_{n+1}).
