@@ -19,3 +19,5 @@ liquefy_add_plugin(NAME snapshots SOURCES diagnostic/snapshots/snapshots.cpp LIB
 liquefy_add_plugin(NAME pair SOURCES initializer/pair/pair.cpp)
 liquefy_add_plugin(NAME collision SOURCES diagnostic/collision/collision.cpp)
 liquefy_add_plugin(NAME consolidation SOURCES diagnostic/consolidation/consolidation.cpp LIBS liquefy_fluid)
+liquefy_add_plugin(NAME rolling-resistance SOURCES contact/rolling-resistance/rolling_resistance.cpp)
+liquefy_add_plugin(NAME linear-tangential-damping SOURCES contact/linear-tangential-damping/linear_tangential_damping.cpp)

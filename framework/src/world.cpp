@@ -63,10 +63,16 @@ void World::validate() const {
   }
 }
 
-void ContactBatch::ensure_capacity(std::size_t cap) {
-  if (i.size() >= cap) return;
-  for (auto* v : {&i, &j, &pair}) v->resize(cap);
-  for (auto* v : {&nx, &ny, &overlap, &vn, &vt, &m_eff, &r_eff, &fn, &ft}) v->resize(cap);
+void ContactBatch::ensure_capacity(std::size_t cap, ContactNeeds needs) {
+  if (i.size() < cap) {
+    for (auto* v : {&i, &j, &pair}) v->resize(cap);
+    for (auto* v : {&nx, &ny, &overlap, &vn, &vt, &m_eff, &r_eff, &fn, &ft}) v->resize(cap);
+  }
+  if (needs.angular && radius_i.size() < cap)
+    for (auto* v : {&radius_i, &radius_j, &omega_i, &omega_j, &inv_inertia_i, &inv_inertia_j})
+      v->resize(cap);
+  if (needs.torque && torque_i.size() < cap)
+    for (auto* v : {&torque_i, &torque_j}) v->resize(cap);
 }
 
 }  // namespace liquefy

@@ -16,7 +16,7 @@ class logger;
 
 namespace liquefy {
 
-inline constexpr int kAbiVersion = 5;
+inline constexpr int kAbiVersion = 6;
 
 enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
 const char* to_string(Role r);

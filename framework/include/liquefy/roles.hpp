@@ -29,17 +29,23 @@ class Plugin {
 // ---------------------------------------------------------------- contact
 class ContactLaw : public Plugin {
  public:
-  // Number of history values per neighbour pair (tangential spring, ...).
+  // Number of history values per neighbour pair (tangential spring, ...), read through
+  // ContactBatch::history(c).
   virtual int history_size() const = 0;
-  // Fills b.fn[c], b.ft[c] for c in [begin, end) and updates history. Must be thread-safe for
+  // What the batch must carry beyond the always-present arrays (ContactBatch).
+  virtual ContactNeeds needs() const { return {}; }
+  // Fills b.fn[c], b.ft[c] (and b.torque_i/j[c] when needs().torque) for c in [begin, end) and
+  // updates history, with b.step's time step and Coulomb coefficient. Must be thread-safe for
   // disjoint ranges (the solid may call it from several threads on slices of one batch).
-  virtual void compute(ContactBatch& b, std::size_t begin, std::size_t end, double dt) const = 0;
+  virtual void compute(ContactBatch& b, std::size_t begin, std::size_t end) const = 0;
   // Called when a pair's (i, j) order is reversed across a neighbour-list rebuild.
   virtual void flip_history(double* /*h*/) const {}
   // Duration of a head-on collision of a pair with effective mass m_eff and radius r_eff [s].
   virtual double collision_time(double m_eff, double r_eff) const = 0;
   // sqrt(m / k) with the law's (effective) normal stiffness k: the unit of the time step rule.
   virtual double stiffness_time(double m, double r) const = 0;
+  // The Coulomb coefficient; the solid hands friction() x World::friction_scale to compute() as
+  // b.step.friction.
   virtual double friction() const = 0;
   // Linearised viscous damping rate c of a pair's relative motion, force = c m_eff d(delta)/dt
   // [1/s], at the overlap stiffness_time() refers to; 0 = undamped. Sets the integrator's

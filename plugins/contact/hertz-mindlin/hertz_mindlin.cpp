@@ -27,8 +27,8 @@ class HertzMindlin final : public ContactLaw {
 
   int history_size() const override { return 1; }
 
-  void compute(ContactBatch& b, std::size_t begin, std::size_t end, double dt) const override {
-    const double mu = mu_ * b.friction_scale;
+  void compute(ContactBatch& b, std::size_t begin, std::size_t end) const override {
+    const double mu = b.step.friction, dt = b.step.dt;
     const double cd = 2.0 * std::sqrt(5.0 / 6.0) * beta_;
     for (std::size_t c = begin; c < end; ++c) {
       const double d = b.overlap[c];
@@ -36,7 +36,7 @@ class HertzMindlin final : public ContactLaw {
       const double sn = 2 * Es_ * a;
       double f = (4.0 / 3.0) * Es_ * a * d + cd * std::sqrt(sn * b.m_eff[c]) * b.vn[c];
       f = std::max(f, 0.0);
-      double& t = b.hist[b.pair[c]];
+      double& t = b.history(c)[0];
       t -= 8 * Gs_ * a * b.vt[c] * dt;
       const double lim = mu * f;
       if (std::abs(t) > lim) t = std::copysign(lim, t);

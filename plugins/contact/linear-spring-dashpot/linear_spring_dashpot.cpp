@@ -12,6 +12,7 @@
 #include <cmath>
 #include <limits>
 
+#include "liquefy/contact_models.hpp"
 #include "liquefy/plugin.hpp"
 
 namespace liquefy {
@@ -25,31 +26,20 @@ class LinearSpringDashpot final : public ContactLaw {
 
   int history_size() const override { return 1; }
 
-  void compute(ContactBatch& b, std::size_t begin, std::size_t end, double dt) const override {
-    const double kn = kn_, ks = ks_, g = gamma_, mu = mu_ * b.friction_scale;
+  void compute(ContactBatch& b, std::size_t begin, std::size_t end) const override {
+    const double kn = kn_, ks = ks_, g = gamma_, mu = b.step.friction, dt = b.step.dt;
     const double inv_ks = 1.0 / ks;
     const double* __restrict ov = b.overlap.data();
     const double* __restrict vn = b.vn.data();
     const double* __restrict vt = b.vt.data();
     const double* __restrict me = b.m_eff.data();
-    const std::uint32_t* __restrict slot = b.pair.data();
     double* __restrict fn = b.fn.data();
     double* __restrict ft = b.ft.data();
-    double* __restrict hist = b.hist;
     const bool clip = clip_;
     for (std::size_t c = begin; c < end; ++c) {
-      double f = kn * ov[c] + g * me[c] * vn[c];
-      if (clip) f = std::max(f, 0.0);
-      double& xi = hist[slot[c]];
-      xi += vt[c] * dt;
-      double t = -ks * xi;
-      const double lim = mu * std::max(f, 0.0);
-      if (std::abs(t) > lim) {
-        t = std::copysign(lim, t);
-        xi = -t * inv_ks;
-      }
+      const double f = contact::linear_normal(kn, g, me[c], ov[c], vn[c], clip);
       fn[c] = f;
-      ft[c] = t;
+      ft[c] = contact::coulomb_spring(b.history(c)[0], vt[c], dt, ks, inv_ks, 0.0, mu, f);
     }
   }
 

@@ -87,6 +87,7 @@ class Dem2d final : public SolidModel {
   void setup(World& w, const ContactLaw& law) override {
     law_ = &law;
     nh_ = law.history_size();
+    needs_ = law.needs();
     if (w.size() == 0) throw Error("[solid] dem2d: the world holds no grains");
     batches_.assign(static_cast<std::size_t>(threads_), ContactBatch{});
     tbuf_.assign(static_cast<std::size_t>(threads_), {});
@@ -132,19 +133,24 @@ class Dem2d final : public SolidModel {
       const std::size_t k1 = np * static_cast<std::size_t>(t + 1) / static_cast<std::size_t>(nt);
       ContactBatch& b = batches_[static_cast<std::size_t>(t)];
       gather(w, b, k0, k1);
-      b.friction_scale = w.friction_scale;
-      law_->compute(b, 0, b.n, dt);
+      b.step.dt = dt;
+      b.step.friction = law_->friction() * w.friction_scale;
+      if (needs_.torque) {
+        std::fill_n(b.torque_i.begin(), b.n, 0.0);
+        std::fill_n(b.torque_j.begin(), b.n, 0.0);
+      }
+      law_->compute(b, 0, b.n);
       if (t == 0) {
         if (!forces_zeroed_) {
           std::fill(w.fx.begin(), w.fx.end(), 0.0);
           std::fill(w.fy.begin(), w.fy.end(), 0.0);
           std::fill(w.tq.begin(), w.tq.end(), 0.0);
         }
-        scatter(w, b, w.fx.data(), w.fy.data(), w.tq.data());
+        scatter(w, b, w.fx.data(), w.fy.data(), w.tq.data(), needs_.torque);
       } else {
         auto& buf = tbuf_[static_cast<std::size_t>(t)];
         buf.assign(3 * n, 0.0);
-        scatter(w, b, buf.data(), buf.data() + n, buf.data() + 2 * n);
+        scatter(w, b, buf.data(), buf.data() + n, buf.data() + 2 * n, needs_.torque);
       }
 #pragma omp barrier
 #pragma omp for schedule(static)
@@ -267,7 +273,7 @@ class Dem2d final : public SolidModel {
 
   // Touching pairs of list slots [k0, k1) into the batch; history of separated pairs reset.
   void gather(const World& w, ContactBatch& b, std::size_t k0, std::size_t k1) {
-    b.ensure_capacity(k1 - k0);
+    b.ensure_capacity(k1 - k0, needs_);
     b.hist = hist_.data();
     b.stride = nh_;
     const double* __restrict x = w.x.data();
@@ -304,13 +310,26 @@ class Dem2d final : public SolidModel {
       double vn = rvx * nx + rvy * ny;
       if (dvx) vn += (dvx[i] - dvx[j]) * nx + (dvy[i] - dvy[j]) * ny;
       const double vt = -rvx * ny + rvy * nx + om[i] * r[i] + om[j] * r[j];
-      b.set(c++, i, j, static_cast<std::uint32_t>(k), nx, ny, rs - d, vn, vt, meff[k], reff[k]);
+      b.set(c, i, j, static_cast<std::uint32_t>(k), nx, ny, rs - d, vn, vt, meff[k], reff[k]);
+      ++c;
     }
     b.n = c;
+    if (needs_.angular) {
+      const double* __restrict iI = w.inv_I.data();
+      for (std::size_t q = 0; q < c; ++q) {
+        const std::uint32_t i = b.i[q], j = b.j[q];
+        b.radius_i[q] = r[i];
+        b.radius_j[q] = r[j];
+        b.omega_i[q] = om[i];
+        b.omega_j[q] = om[j];
+        b.inv_inertia_i[q] = iI[i];
+        b.inv_inertia_j[q] = iI[j];
+      }
+    }
   }
 
   static void scatter(const World& w, const ContactBatch& b, double* __restrict fx,
-                      double* __restrict fy, double* __restrict tq) {
+                      double* __restrict fy, double* __restrict tq, bool torques) {
     const double* __restrict r = w.r.data();
     for (std::size_t c = 0; c < b.n; ++c) {
       const std::uint32_t i = b.i[c], j = b.j[c];
@@ -320,6 +339,11 @@ class Dem2d final : public SolidModel {
       tq[i] += r[i] * ft;
       tq[j] += r[j] * ft;
     }
+    if (torques)
+      for (std::size_t c = 0; c < b.n; ++c) {
+        tq[b.i[c]] += b.torque_i[c];
+        tq[b.j[c]] += b.torque_j[c];
+      }
   }
 
   struct OldPair {
@@ -467,6 +491,7 @@ class Dem2d final : public SolidModel {
   std::vector<std::uint32_t> pi_, pj_, walls_;
   std::vector<double> shift_, meff_, reff_, hist_, x0_, y0_;  // per pair / per grain
   std::vector<ContactBatch> batches_;
+  ContactNeeds needs_;
   std::vector<std::vector<double>> tbuf_;
   double moved2_ = 0;
   bool forces_zeroed_ = false;
