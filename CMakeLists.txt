@@ -47,24 +47,32 @@ endif()
 
 add_subdirectory(framework)
 
-# liquefy_add_plugin(NAME <name> SOURCES <files...> [LIBS <targets...>])
-# One plugin = one folder = one shared library, loaded at run time only (never linked).
-function(liquefy_add_plugin)
-  cmake_parse_arguments(P "" "NAME" "SOURCES;LIBS" ${ARGN})
-  set(target liquefy_plugin_${P_NAME})
-  string(REPLACE "-" "_" target ${target})
-  add_library(${target} MODULE ${P_SOURCES})
-  target_link_libraries(${target} PRIVATE liquefy_core liquefy_warnings liquefy_tuning ${P_LIBS})
-  set_target_properties(${target} PROPERTIES
-    PREFIX "" OUTPUT_NAME "liquefy-${P_NAME}"
-    LIBRARY_OUTPUT_DIRECTORY ${LIQUEFY_PLUGIN_OUTPUT_DIR}
-    CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
-    BUILD_RPATH "$ORIGIN/../.." INSTALL_RPATH "$ORIGIN/../..")
+# The project's plugins are built by the SDK's own liquefy_add_plugin (cmake/LiquefyPlugin.cmake),
+# with the tree's warnings, tuning and RPATH added by a hook.
+set(LIQUEFY_PLUGIN_CORE liquefy_core)
+set(LIQUEFY_PLUGIN_INSTALL_DIR ${LIQUEFY_PLUGIN_SUBDIR})
+function(liquefy_in_tree_plugin target)
+  target_link_libraries(${target} PRIVATE liquefy_warnings liquefy_tuning)
+  set_target_properties(${target} PROPERTIES BUILD_RPATH "$ORIGIN/../.." INSTALL_RPATH "$ORIGIN/../..")
   add_dependencies(liquefy ${target})
-  install(TARGETS ${target} LIBRARY DESTINATION ${LIQUEFY_PLUGIN_SUBDIR})
 endfunction()
+set(LIQUEFY_PLUGIN_HOOK liquefy_in_tree_plugin)
+include(cmake/LiquefyPlugin.cmake)
 
 add_subdirectory(plugins)
+
+# The SDK: find_package(liquefy) in a user's plugin folder (examples/out-of-tree-plugin).
+include(CMakePackageConfigHelpers)
+set(LIQUEFY_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/liquefy)
+file(STRINGS framework/include/liquefy/plugin.hpp abi_line REGEX "kAbiVersion = [0-9]+")
+string(REGEX REPLACE ".*kAbiVersion = ([0-9]+).*" "\\1" LIQUEFY_ABI_VERSION "${abi_line}")
+configure_package_config_file(cmake/liquefyConfig.cmake.in ${PROJECT_BINARY_DIR}/liquefyConfig.cmake
+  INSTALL_DESTINATION ${LIQUEFY_CMAKE_DIR} PATH_VARS CMAKE_INSTALL_BINDIR)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/liquefyConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(EXPORT liquefyTargets NAMESPACE liquefy:: DESTINATION ${LIQUEFY_CMAKE_DIR})
+install(FILES ${PROJECT_BINARY_DIR}/liquefyConfig.cmake ${PROJECT_BINARY_DIR}/liquefyConfigVersion.cmake
+              cmake/LiquefyPlugin.cmake DESTINATION ${LIQUEFY_CMAKE_DIR})
 
 if(LIQUEFY_BUILD_TESTS)
   enable_testing()

@@ -1,3 +1,5 @@
+add_subdirectory(fluid/toolkit)
+
 liquefy_add_plugin(NAME dem2d SOURCES solid/dem2d/dem2d.cpp
                    LIBS $<$<BOOL:${LIQUEFY_OPENMP}>:OpenMP::OpenMP_CXX>)
 liquefy_add_plugin(NAME linear-spring-dashpot SOURCES contact/linear-spring-dashpot/linear_spring_dashpot.cpp)
@@ -9,8 +11,8 @@ liquefy_add_plugin(NAME packing-file SOURCES initializer/packing-file/packing_fi
 liquefy_add_plugin(NAME compaction SOURCES diagnostic/compaction/compaction.cpp)
 liquefy_add_plugin(NAME kozeny-carman SOURCES permeability/kozeny-carman/kozeny_carman.cpp)
 liquefy_add_plugin(NAME constant-kappa SOURCES permeability/constant-kappa/constant_kappa.cpp)
-liquefy_add_plugin(NAME dpp SOURCES fluid/dpp/dpp.cpp LIBS liquefy_fluid)
-liquefy_add_plugin(NAME drained SOURCES fluid/drained/drained.cpp LIBS liquefy_fluid)
+liquefy_add_plugin(NAME dpp SOURCES fluid/dpp/dpp.cpp LIBS liquefy_pressure)
+liquefy_add_plugin(NAME drained SOURCES fluid/drained/drained.cpp LIBS liquefy_pressure)
 liquefy_add_plugin(NAME probes SOURCES diagnostic/probes/probes.cpp LIBS liquefy_fluid)
 liquefy_add_plugin(NAME front SOURCES diagnostic/front/front.cpp LIBS liquefy_fluid)
 liquefy_add_plugin(NAME profiles SOURCES diagnostic/profiles/profiles.cpp LIBS liquefy_fluid)

@@ -15,7 +15,7 @@ add_executable(liquefy_tests
   test_contact_collision.cpp test_dem_integration.cpp test_plugins.cpp test_scenario.cpp
   test_hpp_driver_measure.cpp test_runs.cpp test_fluid.cpp test_diagnostics.cpp test_matrix.cpp
   test_contact_laws.cpp)
-target_link_libraries(liquefy_tests PRIVATE liquefy_core liquefy_fluid liquefy_warnings Catch2::Catch2)
+target_link_libraries(liquefy_tests PRIVATE liquefy_core liquefy_pressure liquefy_warnings Catch2::Catch2)
 target_compile_definitions(liquefy_tests PRIVATE
   LIQUEFY_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
   LIQUEFY_TEST_PLUGIN_DIR="${LIQUEFY_TEST_PLUGIN_DIR}"
@@ -94,3 +94,9 @@ add_test(NAME work_precision
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-work-precision.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/work-precision-test)
 set_tests_properties(work_precision PROPERTIES SKIP_RETURN_CODE 77 LABELS matrix)
+
+# The SDK: install, build examples/out-of-tree-plugin against it, run the user's laws (label sdk).
+add_test(NAME sdk_out_of_tree
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-sdk.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/sdk-test)
+set_tests_properties(sdk_out_of_tree PROPERTIES LABELS sdk)

@@ -22,15 +22,8 @@ PluginRegistry& registry() {
 
 std::unique_ptr<Plugin> make_plugin(const std::string& name,
                                     const std::map<std::string, std::string>& kv) {
-  const PluginEntry& e = registry().find(name);
-  std::map<std::string, RawValue> raw;
   // as if set by a scenario file in tests/data: relative paths resolve there
-  for (const auto& [k, v] : kv) raw[k] = RawValue{v, Origin{data("test.ini"), 0}};
-  Params p = parse_section(to_string(e.manifest->role), e.options, raw, "test");
-  PluginContext ctx;
-  ctx.log = std::make_shared<spdlog::logger>(name, std::make_shared<spdlog::sinks::null_sink_mt>());
-  ctx.instance = name;
-  return registry().create(e, p, ctx);
+  return registry().make(name, kv, data("test.ini"));
 }
 
 std::string num(double v) {

@@ -4,8 +4,8 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <limits>
-#include <random>
 
+#include "liquefy/law_checks.hpp"
 #include "support.hpp"
 
 using namespace liquefy;
@@ -162,113 +162,70 @@ TEST_CASE("linear-tangential-damping: normal restitution as the linear law, tang
   CHECK(-vt1 / vt0 == Approx(e_t).margin(2e-3));
 }
 
+// The contract (liquefy/law_checks.hpp, also `liquefy verify NAME`) on every registered law.
 TEST_CASE("every contact law keeps the batch contract", "[contact][registry]") {
   auto names = registry().names(Role::Contact);
   REQUIRE(names.size() >= 4);
   for (const auto& name : names) {
     auto law = make<ContactLaw>(name);
-    const int stride = law->history_size();
-    const ContactNeeds needs = law->needs();
-    INFO("law " << name << " (history " << stride << ")");
-    REQUIRE(stride >= 0);
-    constexpr std::size_t N = 9;
-    std::mt19937 rng(7);
-    std::uniform_real_distribution<double> u(-1, 1);
-    ContactBatch b;
-    b.ensure_capacity(N, needs);
-    const double r = 0.004, m = kRho * 4.0 / 3.0 * M_PI * r * r * r;
-    for (std::size_t c = 0; c < N; ++c) {
-      const double ang = M_PI * u(rng);
-      b.set(c, static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(c + N),
-            static_cast<std::uint32_t>(3 * c + 1), std::cos(ang), std::sin(ang),
-            1e-6 * (1.5 + u(rng)), 0.05 * u(rng), 0.05 * u(rng), 0.5 * m, 0.5 * r);
-      if (needs.angular) {
-        b.radius_i[c] = b.radius_j[c] = r;
-        b.omega_i[c] = 20 * u(rng);
-        b.omega_j[c] = 20 * u(rng);
-        b.inv_inertia_i[c] = b.inv_inertia_j[c] = 1 / (0.4 * m * r * r);
-      }
+    for (const auto& c : check_contact_law(*law)) {
+      INFO("law " << name << ": " << c.name << " (" << c.detail << ")");
+      CHECK(c.passed);
     }
-    b.n = N;
-    b.stride = stride;
-    b.step.dt = 0.05 * law->stiffness_time(0.5 * m, 0.5 * r);
-    // History: slots 3c + 1 are the batch's; every other slot holds NaN and must stay NaN.
-    std::vector<double> hist((3 * N + 2) * static_cast<std::size_t>(stride),
-                             std::numeric_limits<double>::quiet_NaN());
-    for (std::size_t c = 0; c < N; ++c)
-      for (int h = 0; h < stride; ++h) hist[(3 * c + 1) * stride + h] = 0.0;
-    auto run = [&](ContactBatch batch, std::vector<double> h, double friction,
-                   std::vector<std::pair<std::size_t, std::size_t>> ranges, int steps) {
-      batch.hist = h.data();
-      batch.step.friction = friction;
-      for (int s = 0; s < steps; ++s) {
-        if (needs.torque) {
-          std::fill(batch.torque_i.begin(), batch.torque_i.end(), 0.0);
-          std::fill(batch.torque_j.begin(), batch.torque_j.end(), 0.0);
-        }
-        for (auto [b0, b1] : ranges) law->compute(batch, b0, b1);
-      }
-      return std::make_pair(batch, h);
-    };
-    const double mu = law->friction();
-    auto [whole, hw] = run(b, hist, mu, {{0, N}}, 5);
-    auto [split, hs] = run(b, hist, mu, {{0, 4}, {4, N}}, 5);
-    for (std::size_t c = 0; c < N; ++c) {
-      INFO("contact " << c);
-      CHECK(std::isfinite(whole.fn[c]));
-      CHECK(std::isfinite(whole.ft[c]));
-      CHECK(whole.fn[c] >= 0.0);  // the batch's pairs overlap: never attractive here
-      // Coulomb: the tangential force never exceeds the step's coefficient times F_n.
-      CHECK(std::abs(whole.ft[c]) <= mu * whole.fn[c] * (1 + 1e-12) + 1e-300);
-      // Disjoint ranges give the same numbers as one call (threads may split a batch).
-      CHECK(split.fn[c] == whole.fn[c]);
-      CHECK(split.ft[c] == whole.ft[c]);
-      if (needs.torque) {
-        CHECK(std::isfinite(whole.torque_i[c]));
-        CHECK(split.torque_i[c] == whole.torque_i[c]);
-      }
-    }
-    // History lives at history(c) only: the stride is honoured, nothing else is touched.
-    for (std::size_t k = 0; k < hw.size(); ++k) {
-      const std::size_t slot = k / static_cast<std::size_t>(stride);
-      const bool own = slot % 3 == 1 && slot / 3 < N;
-      if (!own) CHECK(std::isnan(hw[k]));
-      if (own) CHECK(hw[k] == hs[k]);
-    }
-    // The step's Coulomb coefficient is the law's only friction: 0 (friction_scale = 0 in a
-    // preparation stage) leaves no tangential force.
-    auto [frictionless, hf] = run(b, hist, 0.0, {{0, N}}, 5);
-    for (std::size_t c = 0; c < N; ++c) CHECK(frictionless.ft[c] == 0.0);
-    (void)hf;
-    (void)hs;
   }
 }
 
-TEST_CASE("every permeability law: positive, finite, one call per field equals one per cell, "
-          "not falling with porosity",
-          "[permeability][registry]") {
+TEST_CASE("every permeability law keeps the field contract", "[permeability][registry]") {
   auto names = registry().names(Role::Permeability);
   REQUIRE(names.size() >= 2);
   for (const auto& name : names) {
     auto law = make<PermeabilityLaw>(name);
-    INFO("law " << name << ": " << law->describe());
-    CHECK(!law->describe().empty());
-    CHECK(law->kappa0() > 0);
-    CHECK(std::isfinite(law->kappa0()));
-    std::vector<double> phi, r2;
-    for (double p = 0.30; p <= 0.70001; p += 0.02)
-      for (double rr : {0.5e-3, 1e-3, 2e-3}) {
-        phi.push_back(p);
-        r2.push_back(rr * rr);
-      }
-    std::vector<double> k(phi.size());
-    law->evaluate(phi.data(), r2.data(), k.data(), phi.size());
-    for (std::size_t c = 0; c < phi.size(); ++c) {
-      INFO("phi = " << phi[c] << ", r2 = " << r2[c]);
-      CHECK(k[c] > 0);
-      CHECK(std::isfinite(k[c]));
-      CHECK(law->at(phi[c], r2[c]) == k[c]);
-      if (c >= 3) CHECK(k[c] >= k[c - 3]);  // same r2, porosity 0.02 higher
+    for (const auto& c : check_permeability_law(*law)) {
+      INFO("law " << name << ": " << c.name << " (" << c.detail << ")");
+      CHECK(c.passed);
     }
   }
+}
+
+// The checks can fail: a law that breaks each clause is caught by it.
+namespace {
+class BrokenLaw final : public ContactLaw {
+ public:
+  int history_size() const override { return 2; }
+  void compute(ContactBatch& b, std::size_t begin, std::size_t end) const override {
+    for (std::size_t c = begin; c < end; ++c) {
+      b.fn[c] = 1e4 * b.overlap[c];
+      b.ft[c] = 0.9 * b.fn[c];      // ignores step.friction
+      b.hist[b.pair[c]] += 1.0;     // ignores the stride
+    }
+  }
+  double collision_time(double, double) const override { return 1e-5; }
+  double stiffness_time(double, double) const override { return 1e-6; }
+  double friction() const override { return 0.5; }
+};
+class FallingPermeability final : public PermeabilityLaw {
+ public:
+  void evaluate(const double* phi, const double*, double* k, std::size_t n) const override {
+    for (std::size_t c = 0; c < n; ++c) k[c] = 1e-10 * (1 - phi[c]);
+  }
+  double kappa0() const override { return 1e-10; }
+  std::string describe() const override { return "falling"; }
+};
+bool failed(const std::vector<LawCheck>& checks, const std::string& what) {
+  for (const auto& c : checks)
+    if (c.name.find(what) != std::string::npos) return !c.passed;
+  FAIL("no check named " << what);
+  return false;
+}
+}  // namespace
+
+TEST_CASE("the law checks catch a law that breaks the contract", "[contact][registry]") {
+  BrokenLaw broken;
+  auto checks = check_contact_law(broken);
+  CHECK(failed(checks, "Coulomb"));
+  CHECK(failed(checks, "step.friction = 0"));
+  CHECK(failed(checks, "stride honoured"));
+  CHECK(!failed(checks, "forces finite"));
+  FallingPermeability falling;
+  CHECK(failed(check_permeability_law(falling), "not falling"));
 }

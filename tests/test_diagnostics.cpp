@@ -8,6 +8,7 @@
 #include <regex>
 #include <sstream>
 
+#include "liquefy/fluid_fields.hpp"
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/measure.hpp"
 #include "liquefy/output.hpp"
@@ -23,7 +24,7 @@ namespace {
 
 // A fluid model serving a prescribed pressure field (and, after deposit, prescribed grain
 // velocities) on a grid: the diagnostics see exactly what the test sets.
-class PrescribedFluid final : public FluidModel {
+class PrescribedFluid final : public FluidModel, public FluidFields {
  public:
   PrescribedFluid(double width, double level) : g_(width, level, 0.02, 0.01), p_(g_.size(), 0.0) {}
   void setup(World&, const PermeabilityLaw*) override {}
@@ -34,8 +35,12 @@ class PrescribedFluid final : public FluidModel {
   double level() const override { return g_.level(); }
   double fluid_density() const override { return 1000; }
   double viscosity() const override { return 1e-3; }
+  double compressibility() const override { return 0; }
   double kappa0() const override { return 6.1e-11; }
+  double permeability_at(double, double) const override { return kappa0(); }
+  const std::vector<double>& permeability_field() const override { return k_; }
   FluidGrid g_;
+  std::vector<double> k_;
   std::vector<double> p_;
 };
 

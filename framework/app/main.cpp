@@ -1,12 +1,17 @@
 // liquefy: the command-line host. Loads plugins, reads scenarios, runs them.
 #include <boost/program_options.hpp>
+#include <cstdlib>
+#include <filesystem>
 #include <iostream>
+#include <map>
 
 #include "liquefy/error.hpp"
+#include "liquefy/law_checks.hpp"
 #include "liquefy/matrix_run.hpp"
 #include "liquefy/registry.hpp"
 #include "liquefy/scenario.hpp"
 #include "liquefy/simulation.hpp"
+#include "liquefy/version.hpp"
 
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
@@ -21,7 +26,45 @@ static const char* kUsage = R"(usage:
   liquefy matrix FILE --list | --gather | --submit slurm [--sbatch ARG]...  [--out DIR]
   liquefy plugins
   liquefy describe NAME        (a plugin name, or "run" for the framework's [run] keys)
+  liquefy verify NAME [key=value]...   (the contract checks of a contact or permeability law)
+  liquefy --version
+
+  --plugin-path DIR (any command, repeatable) searches DIR for plugin libraries before
+  $LIQUEFY_PLUGIN_PATH and the built-in plugins; matrix cells inherit it.
 )";
+
+// Takes every --plugin-path DIR / --plugin-path=DIR out of argv and puts the folders in front
+// of $LIQUEFY_PLUGIN_PATH, which the registry reads and child processes (matrix cells) inherit.
+static void take_plugin_path(int& argc, char** argv) {
+  std::vector<std::string> dirs;
+  int out = 1;
+  for (int k = 1; k < argc; ++k) {
+    std::string a = argv[k];
+    std::string dir;
+    if (a == "--plugin-path") {
+      if (k + 1 >= argc) throw Error("--plugin-path needs a folder");
+      dir = argv[++k];
+    } else if (a.rfind("--plugin-path=", 0) == 0) {
+      dir = a.substr(14);
+    } else {
+      argv[out++] = argv[k];
+      continue;
+    }
+    std::error_code ec;
+    if (dir.empty() || !std::filesystem::is_directory(dir, ec))
+      throw Error("--plugin-path '" + dir + "': not a folder (expected the folder holding liquefy-NAME.so libraries)");
+    if (dir.find(':') != std::string::npos)
+      throw Error("--plugin-path '" + dir + "': a folder name with ':' cannot go on LIQUEFY_PLUGIN_PATH");
+    dirs.push_back(std::filesystem::absolute(dir).string());
+  }
+  argc = out;
+  argv[argc] = nullptr;
+  if (dirs.empty()) return;
+  std::string path;
+  for (const auto& d : dirs) path += (path.empty() ? "" : ":") + d;
+  if (const char* env = std::getenv("LIQUEFY_PLUGIN_PATH"); env && *env) path += std::string(":") + env;
+  setenv("LIQUEFY_PLUGIN_PATH", path.c_str(), 1);
+}
 
 static void describe(const std::string& title, const std::string& description,
                      const OptionSet& opts) {
@@ -69,9 +112,20 @@ static int cmd_plugins(const PluginRegistry& reg) {
 }
 
 int main(int argc, char** argv) {
+  try {
+    take_plugin_path(argc, argv);
+  } catch (const Error& e) {
+    std::cerr << "liquefy: error: " << e.what() << "\n";
+    return 2;
+  }
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
     std::cout << kUsage;
     return argc < 2 ? 2 : 0;
+  }
+  if (std::string(argv[1]) == "--version") {
+    std::cout << "liquefy " << version() << " (commit " << commit() << ", plugin ABI " << kAbiVersion
+              << ")\n";
+    return 0;
   }
   const std::string cmd = argv[1];
   try {
@@ -91,6 +145,39 @@ int main(int argc, char** argv) {
                    e.library.filename().string() + ")",
                e.manifest->description, e.options);
       return 0;
+    }
+    if (cmd == "verify") {
+      if (argc < 3) throw Error("verify takes a law's name\n" + std::string(kUsage));
+      const std::string name = argv[2];
+      std::map<std::string, std::string> options;
+      for (int k = 3; k < argc; ++k) {
+        std::string a = argv[k];
+        auto eq = a.find('=');
+        if (eq == std::string::npos || eq == 0)
+          throw Error("verify " + name + ": '" + a + "': expected key=value (an option of " + name + ")");
+        options[a.substr(0, eq)] = a.substr(eq + 1);
+      }
+      const PluginEntry& e = registry.find(name);
+      std::vector<LawCheck> checks;
+      auto obj = registry.make(name, options, "verify.ini");
+      if (e.manifest->role == Role::Contact)
+        checks = check_contact_law(*plugin_cast<ContactLaw>(std::move(obj), name));
+      else if (e.manifest->role == Role::Permeability)
+        checks = check_permeability_law(*plugin_cast<PermeabilityLaw>(std::move(obj), name));
+      else
+        throw Error("verify " + name + ": a " + std::string(to_string(e.manifest->role)) +
+                    " plugin; verify checks contact and permeability laws");
+      int failures = 0;
+      std::cout << name << " (" << e.library.string() << ")\n";
+      for (const auto& c : checks) {
+        std::cout << "  " << (c.passed ? "pass  " : "FAIL  ") << c.name;
+        if (!c.detail.empty()) std::cout << "  (" << c.detail << ")";
+        std::cout << "\n";
+        failures += !c.passed;
+      }
+      std::cout << checks.size() - static_cast<std::size_t>(failures) << " of " << checks.size()
+                << " checks passed\n";
+      return failures ? 1 : 0;
     }
     if (cmd == "matrix") {
       po::options_description opts("options");

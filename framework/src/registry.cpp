@@ -6,7 +6,11 @@
 #include <cstdlib>
 #include <sstream>
 
+#include <spdlog/sinks/null_sink.h>
+#include <spdlog/spdlog.h>
+
 #include "liquefy/error.hpp"
+#include "liquefy/scenario.hpp"
 
 #ifndef LIQUEFY_INSTALL_PLUGIN_DIR
 #define LIQUEFY_INSTALL_PLUGIN_DIR "/usr/local/lib/liquefy/plugins"
@@ -188,6 +192,19 @@ std::unique_ptr<Plugin> PluginRegistry::create(const PluginEntry& e, const Param
     throw Error(std::string("[") + p.section() + "] plugin '" + e.manifest->name + "': " +
                 ex.what());
   }
+}
+
+std::unique_ptr<Plugin> PluginRegistry::make(const std::string& name,
+                                             const std::map<std::string, std::string>& options,
+                                             const fs::path& origin) const {
+  const PluginEntry& e = find(name);
+  std::map<std::string, RawValue> raw;
+  for (const auto& [k, v] : options) raw[k] = RawValue{v, Origin{origin, 0}};
+  Params p = parse_section(to_string(e.manifest->role), e.options, raw, origin.string());
+  PluginContext ctx;
+  ctx.log = std::make_shared<spdlog::logger>(name, std::make_shared<spdlog::sinks::null_sink_mt>());
+  ctx.instance = to_string(e.manifest->role);
+  return create(e, p, ctx);
 }
 
 }  // namespace liquefy

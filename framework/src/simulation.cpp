@@ -13,6 +13,8 @@
 
 #include "liquefy/error.hpp"
 #include "liquefy/file_lock.hpp"
+#include "liquefy/version.hpp"
+#include "sha256.hpp"
 
 namespace fs = std::filesystem;
 
@@ -142,15 +144,13 @@ struct Simulation::Impl {
           << " 1/s)";
       throw Error(m.str());
     }
-    if (fluid && fluid->has_grid()) {
-      const auto& p = fluid->pressure();
-      for (std::size_t c = 0; c < p.size(); ++c)
-        if (!std::isfinite(p[c])) {
-          std::ostringstream m;
-          m << "blow-up at step " << w.step << ", t = " << w.time << " s: pore pressure P' = " << p[c]
-            << " in fluid cell " << c;
-          throw Error(m.str());
-        }
+    if (fluid) {
+      const std::string e = fluid->state_error();
+      if (!e.empty()) {
+        std::ostringstream m;
+        m << "blow-up at step " << w.step << ", t = " << w.time << " s: " << e;
+        throw Error(m.str());
+      }
     }
   }
 
@@ -365,8 +365,17 @@ Summary Simulation::run(const fs::path& run_dir) {
     summary.set("preset.outside_measured_region", static_cast<long long>(I.scenario.preset.warnings.size()));
     for (const auto& msg : I.scenario.preset.warnings) log.warn("{}", msg);
   }
+  summary.set("liquefy.version", std::string(version()));
+  summary.set("liquefy.commit", std::string(commit()));
+  summary.set("liquefy.plugin_abi", static_cast<long long>(kAbiVersion));
   for (const auto& sec : I.scenario.sections)
-    if (sec.plugin) summary.set("plugins." + sec.name, std::string(sec.plugin->manifest->name));
+    if (sec.plugin) {
+      summary.set("plugins." + sec.name, std::string(sec.plugin->manifest->name));
+      // Which library served the role, and its digest: a run is reproduced from its folder.
+      const auto lib = std::filesystem::absolute(sec.plugin->library);
+      summary.set("libraries." + sec.name + ".path", lib.string());
+      summary.set("libraries." + sec.name + ".sha256", sha256_file(lib));
+    }
   summary.set("time_step_s", F.dt);
   summary.set("collision_time_s", F.collision_time);
   summary.set("dt_over_collision_time", F.dt_ratio);

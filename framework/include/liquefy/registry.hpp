@@ -2,6 +2,7 @@
 // Finds plugin libraries on the search path, checks their ABI, and owns them for the process
 // lifetime (a library is never unloaded while objects from it may live).
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <string>
 #include <deque>
@@ -48,6 +49,13 @@ class PluginRegistry {
   // Creates an object, turning exceptions thrown inside the plugin into liquefy::Error.
   std::unique_ptr<Plugin> create(const PluginEntry& e, const Params& p,
                                  const PluginContext& ctx) const;
+  // Creates plugin `name` with `options` (key -> value as written in a scenario; the others at
+  // their defaults), parsed and range-checked as a scenario section would be, relative paths
+  // against `origin`'s folder; logs go nowhere. How a test (ours or a user's) builds a law:
+  //   auto law = plugin_cast<ContactLaw>(registry.make("my-law", {{"kn", "1e7"}}), "my-law");
+  std::unique_ptr<Plugin> make(const std::string& name,
+                               const std::map<std::string, std::string>& options = {},
+                               const std::filesystem::path& origin = "api.ini") const;
 
  private:
   std::vector<std::filesystem::path> search_path_;

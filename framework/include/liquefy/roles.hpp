@@ -17,7 +17,6 @@ namespace liquefy {
 
 class TimeSeries;
 class Summary;
-class FluidGrid;
 
 // Base of every plugin object. Its virtual destructor lives in liquefy_core so that type
 // information is shared between the host and every plugin library (dynamic_cast across them).
@@ -119,27 +118,14 @@ class FluidModel : public Plugin {
   virtual bool needs_permeability() const { return false; }
   // Derived figures and warnings for `liquefy check` (lines of text; empty: none).
   virtual std::string check_report(const FluidCheckInput&) const { return {}; }
-  // For diagnostics: P' at cell centres on grid() (empty / null for hpp), and the parameters
-  // the theory's predictions need.
-  virtual const std::vector<double>& pressure() const { return empty_field(); }
-  virtual const FluidGrid* grid() const { return nullptr; }
-  // True when grid() and pressure() serve a field (known before setup, for checks).
+  // True when the model keeps fields on a grid that diagnostics can read (known before setup,
+  // for checks; the fields themselves are the fluid toolkit's, liquefy/fluid_fields.hpp).
   virtual bool has_grid() const { return false; }
-  // The permeability at cell centres of grid() [m^2] (empty without a grid).
-  virtual const std::vector<double>& permeability_field() const { return empty_field(); }
+  // After each update: a description of a non-finite state ("pore pressure P' = nan in fluid
+  // cell 12"), or empty. The scheduler stops the run with it.
+  virtual std::string state_error() const { return {}; }
   virtual double level() const = 0;         // fluid level [m]
   virtual double fluid_density() const = 0;  // [kg/m^3]
-  virtual double viscosity() const { return 0; }  // [Pa s] (0: no Darcy flow modelled)
-  virtual double compressibility() const { return 0; }  // fluid beta [1/Pa] (0: incompressible / none)
-  virtual double kappa0() const { return 0; }     // reference permeability [m^2]
-  // The permeability law at a porosity and mean squared radius (kappa0 when there is none).
-  virtual double permeability_at(double, double) const { return kappa0(); }
-
- protected:
-  static const std::vector<double>& empty_field() {
-    static const std::vector<double> none;
-    return none;
-  }
 };
 
 // ---------------------------------------------------------------- driver

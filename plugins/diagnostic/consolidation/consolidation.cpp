@@ -11,6 +11,7 @@
 // Parameters: from [1] (start of the compared window, in H^2 / c).
 #include <cmath>
 
+#include "liquefy/fluid_fields.hpp"
 #include "liquefy/error.hpp"
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/output.hpp"
@@ -29,7 +30,7 @@ class Consolidation final : public Diagnostic {
   }
 
   void start(const DiagnosticContext& c, TimeSeries& out) override {
-    const FluidModel* f = c.fluid;
+    const FluidFields* f = fields_of(c.fluid);
     const FluidGrid* g = f ? f->grid() : nullptr;
     if (!g) throw Error("[diagnostic." + c.name + "] consolidation needs a fluid model with a pressure grid");
     const auto& p = f->pressure();
@@ -51,8 +52,8 @@ class Consolidation final : public Diagnostic {
   }
 
   void execute(const DiagnosticContext& c, TimeSeries& out) override {
-    const FluidGrid& g = *c.fluid->grid();
-    const auto& p = c.fluid->pressure();
+    const FluidGrid& g = *fields_of(c.fluid)->grid();
+    const auto& p = fields_of(c.fluid)->pressure();
     const double t = c.world.time;
     double worst = 0;
     for (std::size_t iy = 0; iy < g.ny(); ++iy) {

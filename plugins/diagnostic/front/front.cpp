@@ -26,12 +26,14 @@
 #include <cmath>
 #include <limits>
 
+#include "liquefy/fluid_fields.hpp"
 #include "liquefy/error.hpp"
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/measure.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/plugin.hpp"
 #include "liquefy/profiles.hpp"
+#include "liquefy/theory.hpp"
 
 namespace liquefy {
 namespace {
@@ -86,7 +88,8 @@ class Front final : public Diagnostic {
   }
 
   void start(const DiagnosticContext& c, TimeSeries& out) override {
-    const FluidGrid* g = c.fluid ? c.fluid->grid() : nullptr;
+    const FluidFields* fields = fields_of(c.fluid);
+    const FluidGrid* g = fields ? fields->grid() : nullptr;
     if (!g || !c.fluid->has_grid())
       throw Error("[" + params_.section() + "] front needs a fluid model with a pressure grid");
     ref_ = layer_reference(c.world, c.fluid, column_);
@@ -101,8 +104,8 @@ class Front final : public Diagnostic {
   }
 
   void execute(const DiagnosticContext& c, TimeSeries& out) override {
-    const FluidGrid* g = c.fluid->grid();
-    if (!avg_.add(c.world.time, row_profiles(*g, &c.fluid->pressure(), ref_.grad_sigma0))) return;
+    const FluidGrid* g = fields_of(c.fluid)->grid();
+    if (!avg_.add(c.world.time, row_profiles(*g, &fields_of(c.fluid)->pressure(), ref_.grad_sigma0))) return;
     const RowProfiles& m = avg_.mean();
     const std::size_t ny = m.rows();
     double below = 0, mean = 0, still_usy = 0, still_usx = 0;
@@ -160,7 +163,7 @@ class Front final : public Diagnostic {
     const Fit fc = line_fit(tp, ph);
     const double usy = ref_.u_sy0, phi0 = ref_.phi0;
     const double phi_end = samples_.empty() ? phi0 : samples_.back().phi;
-    const double u25 = phi0 > phi_end ? (1 - phi0) / (phi0 - phi_end) * usy : kNaN;
+    const double u25 = phi0 > phi_end ? theory::front_speed(usy, phi0, phi_end) : kNaN;
     s.set(c.name + ".phi0", phi0);
     s.set(c.name + ".height0_m", ref_.height);
     s.set(c.name + ".level_m", level_);
@@ -169,10 +172,10 @@ class Front final : public Diagnostic {
     s.set(c.name + ".kappa0_m2", ref_.kappa0);
     s.set(c.name + ".windows", static_cast<long long>(samples_.size()));
     s.set(c.name + ".predicted.u_sy_m_per_s", usy);
-    s.set(c.name + ".predicted.compaction_rate_per_s", -usy * (1 - phi0) / ref_.height);  // Eq. 21
-    s.set(c.name + ".predicted.u_front_paper_phi_m_per_s", (1 - 0.434) / (0.434 - 0.429) * usy);
+    s.set(c.name + ".predicted.compaction_rate_per_s", theory::compaction_rate(usy, phi0, ref_.height));
+    s.set(c.name + ".predicted.u_front_paper_phi_m_per_s", theory::front_speed(usy, 0.434, 0.429));
     s.set(c.name + ".predicted.u_front_phi_c_option_m_per_s",
-          phi0 > phi_c_ ? (1 - phi0) / (phi0 - phi_c_) * usy : kNaN);
+          phi0 > phi_c_ ? theory::front_speed(usy, phi0, phi_c_) : kNaN);
     s.set(c.name + ".predicted.u_front_measured_phi_m_per_s", u25);
     s.set(c.name + ".measured.u_front_m_per_s", ff.slope);
     s.set(c.name + ".measured.u_front_se_m_per_s", ff.slope_se);

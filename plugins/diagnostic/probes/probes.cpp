@@ -11,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "liquefy/fluid_fields.hpp"
 #include "liquefy/error.hpp"
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/output.hpp"
@@ -39,7 +40,8 @@ class Probes final : public Diagnostic {
   }
 
   void start(const DiagnosticContext& c, TimeSeries& out) override {
-    const FluidGrid* g = c.fluid ? c.fluid->grid() : nullptr;
+    const FluidFields* fields = fields_of(c.fluid);
+    const FluidGrid* g = fields ? fields->grid() : nullptr;
     if (!g || !c.fluid->has_grid())
       no_grid();
     check_depths(g->level());
@@ -74,8 +76,8 @@ class Probes final : public Diagnostic {
   }
 
   void execute(const DiagnosticContext& c, TimeSeries& out) override {
-    const FluidGrid* g = c.fluid->grid();
-    const RowProfiles r = row_profiles(*g, &c.fluid->pressure(), 1.0);  // ratio = -dP'/dy
+    const FluidGrid* g = fields_of(c.fluid)->grid();
+    const RowProfiles r = row_profiles(*g, &fields_of(c.fluid)->pressure(), 1.0);  // ratio = -dP'/dy
     std::vector<double> v;
     for (double d : depths_) v.push_back(g->at_height(r.p, g->level() - d, 0.0));
     for (double d : depths_) v.push_back(g->at_height(r.usy, g->level() - d, r.usy.back()));
@@ -90,7 +92,7 @@ class Probes final : public Diagnostic {
   void write(const DiagnosticContext&) override { emit(false); }
 
   void end(const DiagnosticContext& c, Summary& s) override {
-    const FluidGrid* g = c.fluid->grid();
+    const FluidGrid* g = fields_of(c.fluid)->grid();
     std::vector<double> sigma;
     for (double d : depths_) sigma.push_back(ref_.sigma0(g->level() - d));
     emit(true);

@@ -11,6 +11,7 @@
 #include <optional>
 #include <sstream>
 
+#include "liquefy/fluid_fields.hpp"
 #include "liquefy/error.hpp"
 #include "liquefy/measure.hpp"
 #include "liquefy/output.hpp"
@@ -69,8 +70,8 @@ class Profiles final : public Diagnostic {
       own_->deposit(c.world);
       g = &*own_;
     } else {
-      g = c.fluid->grid();
-      p = &c.fluid->pressure();
+      g = fields_of(c.fluid)->grid();
+      p = &fields_of(c.fluid)->pressure();
     }
     if (!avg_.add(c.world.time, row_profiles(*g, p, ref_.grad_sigma0))) return;
     const RowProfiles& m = avg_.mean();

@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "liquefy/fluid_fields.hpp"
 #include "liquefy/error.hpp"
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/output.hpp"
@@ -171,9 +172,9 @@ class Snapshots final : public Diagnostic {
   }
 
   void write_grid(const DiagnosticContext& c, const fs::path& f) {
-    const FluidGrid& g = *c.fluid->grid();
-    const auto& p = c.fluid->pressure();
-    const auto& kappa = c.fluid->permeability_field();
+    const FluidGrid& g = *fields_of(c.fluid)->grid();
+    const auto& p = fields_of(c.fluid)->pressure();
+    const auto& kappa = fields_of(c.fluid)->permeability_field();
     const std::size_t n = g.size();
     std::ofstream o = open(f);
     o << "<?xml version=\"1.0\"?>\n"

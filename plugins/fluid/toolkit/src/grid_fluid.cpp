@@ -8,6 +8,7 @@
 
 #include "liquefy/error.hpp"
 #include "liquefy/output.hpp"
+#include "liquefy/theory.hpp"
 
 namespace liquefy {
 
@@ -35,6 +36,23 @@ GridFluid::GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::
 }
 
 GridFluid::~GridFluid() = default;
+
+FluidFields::~FluidFields() = default;
+
+const FluidFields* fields_of(const FluidModel* fluid) {
+  return fluid && fluid->has_grid() ? dynamic_cast<const FluidFields*>(fluid) : nullptr;
+}
+
+std::string GridFluid::state_error() const {
+  for (std::size_t c = 0; c < p_.size(); ++c)
+    if (!std::isfinite(p_[c])) {
+      std::ostringstream m;
+      m.precision(4);
+      m << "pore pressure P' = " << p_[c] << " in fluid cell " << c;
+      return m.str();
+    }
+  return {};
+}
 
 void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
   perm_ = permeability;
@@ -121,10 +139,9 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   const double h = in.height;
   const double dx = cs.dx;
   const double dtc = cs.dtc;
-  const double grad_sigma0 = (1 - phi0) * (in.rho_s - rho_f_) * in.gravity;  // Eq. 6
-  const double usy = k0 / eta_ * grad_sigma0;                               // Eq. 22
-  // Eq. 25, u_front = (phi0 - 1)/(phi0 - phi_c) u_sy with u_sy < 0 (down): upward, > 0
-  const double ufront = (1 - phi0) / (phi0 - phi_c_) * usy;
+  const double grad_sigma0 = theory::grad_sigma0(phi0, in.rho_s, rho_f_, in.gravity);
+  const double usy = theory::settling_speed(k0, eta_, grad_sigma0);
+  const double ufront = theory::front_speed(usy, phi0, phi_c_);
   const double tau = in.rho_s * (1 - phi0) * k0 / eta_;  // grain relaxation under Darcy drag
   o << "fluid           " << name_ << ", " << in.permeability->describe() << "\n";
   o << "  kappa0        " << k0 << " m^2 (the law at the layer's phi0)\n";
@@ -181,9 +198,9 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   }
   o << "  u_sy          " << usy << " m/s downward (Eq. 22, grad sigma0 = " << grad_sigma0
     << " Pa/m)\n";
-  o << "  d<phi>/dt     " << -usy * (1 - phi0) / (h > 0 ? h : 1.0) << " 1/s (Eq. 21)\n";
+  o << "  d<phi>/dt     " << theory::compaction_rate(usy, phi0, h > 0 ? h : 1.0) << " 1/s (Eq. 21)\n";
   o << "  u_front       " << ufront << " m/s upward (Eq. 25, phi0 = " << phi0 << ", phi_c = "
-    << phi_c_ << "; the paper's 0.434 / 0.429 give " << (1 - 0.434) / (0.434 - 0.429) * usy
+    << phi_c_ << "; the paper's 0.434 / 0.429 give " << theory::front_speed(usy, 0.434, 0.429)
     << ")\n";
   if (h > 0) o << "  front crosses " << h / std::abs(ufront) << " s after compaction starts\n";
   return o.str();

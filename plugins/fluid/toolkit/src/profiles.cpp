@@ -2,7 +2,9 @@
 
 #include <cmath>
 
+#include "liquefy/fluid_fields.hpp"
 #include "liquefy/measure.hpp"
+#include "liquefy/theory.hpp"
 
 namespace liquefy {
 
@@ -56,12 +58,12 @@ LayerReference layer_reference(const World& w, const FluidModel* fluid, double c
     }
   if (nf > 0) ref.r2_mean /= static_cast<double>(nf);
   ref.rho_f = fluid ? fluid->fluid_density() : 0.0;
-  ref.grad_sigma0 = (1 - ref.phi0) * (ref.rho_s - ref.rho_f) * std::abs(w.gravity);
-  if (fluid) {
-    ref.kappa0 = fluid->permeability_at(ref.phi0, ref.r2_mean);
-    ref.eta = fluid->viscosity();
+  ref.grad_sigma0 = theory::grad_sigma0(ref.phi0, ref.rho_s, ref.rho_f, std::abs(w.gravity));
+  if (const FluidFields* f = fields_of(fluid)) {
+    ref.kappa0 = f->permeability_at(ref.phi0, ref.r2_mean);
+    ref.eta = f->viscosity();
   }
-  ref.u_sy0 = ref.eta > 0 ? ref.kappa0 / ref.eta * ref.grad_sigma0 : 0.0;
+  ref.u_sy0 = ref.eta > 0 ? theory::settling_speed(ref.kappa0, ref.eta, ref.grad_sigma0) : 0.0;
   return ref;
 }
 

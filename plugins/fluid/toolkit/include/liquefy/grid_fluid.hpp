@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "liquefy/fluid_fields.hpp"
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/options.hpp"
 #include "liquefy/roles.hpp"
@@ -17,7 +18,7 @@ class logger;
 
 namespace liquefy {
 
-class GridFluid : public FluidModel {
+class GridFluid : public FluidModel, public FluidFields {
  public:
   // Declares rho_f, beta, eta, level, spacing, phi_c.
   static void declare_common(OptionSet& o);
@@ -33,6 +34,7 @@ class GridFluid : public FluidModel {
 
   const FluidGrid* grid() const override { return &grid_; }
   bool has_grid() const override { return true; }
+  std::string state_error() const override;
   const std::vector<double>& permeability_field() const override { return kappa_; }
   double level() const override { return level_; }
   double fluid_density() const override { return rho_f_; }
