@@ -14,7 +14,7 @@ add_executable(liquefy_tests
   main.cpp support.cpp
   test_contact_collision.cpp test_dem_integration.cpp test_plugins.cpp test_scenario.cpp
   test_hpp_driver_measure.cpp test_runs.cpp test_fluid.cpp test_diagnostics.cpp test_matrix.cpp
-  test_contact_laws.cpp)
+  test_contact_laws.cpp test_composing.cpp)
 target_link_libraries(liquefy_tests PRIVATE liquefy_core liquefy_pressure liquefy_warnings Catch2::Catch2)
 target_compile_definitions(liquefy_tests PRIVATE
   LIQUEFY_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
@@ -100,3 +100,7 @@ add_test(NAME sdk_out_of_tree
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-sdk.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/sdk-test)
 set_tests_properties(sdk_out_of_tree PROPERTIES LABELS sdk)
+
+# The plugin guide's code blocks are regions of examples/out-of-tree-plugin (built by sdk_out_of_tree).
+add_test(NAME docs_snippets
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-doc-snippets.py ${PROJECT_SOURCE_DIR} docs/plugin-guide.md)

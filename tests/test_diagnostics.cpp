@@ -407,10 +407,13 @@ TEST_CASE("bad diagnostic input is refused before the run starts", "[diagnostic]
     CHECK(r.status != 0);
     CHECK_THAT(r.out, Contains("[diagnostic.p] depths = 0.02,0.5") && Contains("outside the layer"));
   }
-  SECTION("probes without a pressure grid") {
-    const Result r = cli("check " + small + " --set diagnostic.p.plugin=probes");
+  SECTION("probes without a pressure grid: an error when the scenario says unavailable = fail") {
+    const Result r = cli("check " + small + " --set diagnostic.p.plugin=probes --set diagnostic.p.unavailable=fail");
     CHECK(r.status != 0);
-    CHECK_THAT(r.out, Contains("[diagnostic.p] probes needs a fluid model with a pressure grid"));
+    CHECK_THAT(r.out, Contains("small-layer.ini: [diagnostic.p] probes needs a fluid model with a pressure grid"));
+    const Result skip = cli("check " + small + " --set diagnostic.p.plugin=probes");  // default: skip
+    CHECK(skip.status == 0);
+    CHECK_THAT(skip.out, Contains("skipped         [diagnostic.p] probes needs a fluid model with a pressure grid"));
   }
   SECTION("malformed depths") {
     const Result r = cli("check " + small + dpp + " --set diagnostic.p.plugin=probes --set diagnostic.p.depths=0.07,abc");

@@ -89,8 +89,8 @@ static void describe(const std::string& title, const std::string& description,
 static int cmd_plugins(const PluginRegistry& reg) {
   std::size_t w = 4;
   for (const auto& p : reg.plugins()) w = std::max(w, std::string(p.manifest->name).size());
-  for (Role r : {Role::Solid, Role::Contact, Role::Fluid, Role::Permeability, Role::Driver,
-                 Role::Initializer, Role::Diagnostic}) {
+  for (const auto& info : kRoles) {
+    const Role r = info.role;
     for (const auto& p : reg.plugins()) {
       if (p.manifest->role != r) continue;
       std::string name = p.manifest->name;

@@ -22,24 +22,25 @@ namespace liquefy {
 
 Plugin::~Plugin() = default;
 
-const char* to_string(Role r) {
-  switch (r) {
-    case Role::Solid: return "solid";
-    case Role::Contact: return "contact";
-    case Role::Fluid: return "fluid";
-    case Role::Permeability: return "permeability";
-    case Role::Driver: return "driver";
-    case Role::Diagnostic: return "diagnostic";
-    case Role::Initializer: return "initializer";
-  }
-  return "?";
+const RoleInfo& role_info(Role r) {
+  for (const auto& info : kRoles)
+    if (info.role == r) return info;
+  throw Error("internal: a role missing from kRoles");
+}
+
+const char* to_string(Role r) { return role_info(r).section; }
+
+std::string section_list() {
+  std::string out = "[run]";
+  for (const auto& info : kRoles)
+    out += std::string(" [") + info.section + (info.named ? ".NAME]" : "]");
+  return out;
 }
 
 std::optional<Role> role_from_section(const std::string& section) {
   std::string head = section.substr(0, section.find('.'));
-  for (Role r : {Role::Solid, Role::Contact, Role::Fluid, Role::Permeability, Role::Driver,
-                 Role::Diagnostic, Role::Initializer})
-    if (head == to_string(r)) return r;
+  for (const auto& info : kRoles)
+    if (head == info.section) return info.role;
   return std::nullopt;
 }
 
@@ -54,6 +55,10 @@ void add_framework_options(Role role, OptionSet& o) {
       o.real("interval", 1e-3, "s", "Simulated time between executions", Range::positive());
       o.integer("every", 0, "Execute every n steps instead of by time (0 = use interval)",
                 Range::non_negative());
+      o.string("unavailable", "skip",
+               "When the scenario cannot serve this diagnostic (no pressure grid under hpp): skip it "
+               "with a logged reason, or fail",
+               {"skip", "fail"});
       break;
     default: break;
   }

@@ -164,8 +164,14 @@ void load_into(const fs::path& file, RawScenario& out, std::vector<fs::path>& st
     auto& dst = out.sections[s];
     // A derived file that picks another plugin for a section starts that section afresh: the
     // base's keys belonged to the other plugin.
-    if (mine[s].count("plugin") && dst.count("plugin") && dst["plugin"].text != mine[s]["plugin"].text)
+    if (mine[s].count("plugin") && dst.count("plugin") && dst["plugin"].text != mine[s]["plugin"].text) {
+      for (const auto& [k, v] : dst)
+        if (k != "plugin" && !mine[s].count(k))
+          out.dropped.push_back("[" + s + "] " + k + " = " + v.text + " (" + v.origin.describe() +
+                                "): plugin " + dst["plugin"].text + " -> " + mine[s]["plugin"].text +
+                                " (" + mine[s]["plugin"].origin.describe() + ")");
       dst.clear();
+    }
     for (auto& [k, v] : mine[s]) dst[k] = v;  // derived file overrides its base
   }
 }
@@ -203,6 +209,10 @@ void apply_override(RawScenario& s, const std::string& section, const std::strin
     for (auto it = sec.begin(); it != sec.end();) {
       const std::string& f = it->second.origin.file;
       const bool keep = f == "command line" || (f == value.origin.file && it->first != "plugin");
+      if (!keep && it->first != "plugin")
+        s.dropped.push_back("[" + section + "] " + it->first + " = " + it->second.text + " (" +
+                            it->second.origin.describe() + "): plugin " + sec["plugin"].text +
+                            " -> " + value.text + " (" + value.origin.describe() + ")");
       it = keep ? std::next(it) : sec.erase(it);
     }
   }
@@ -443,6 +453,7 @@ ResolvedScenario resolve_scenario(const RawScenario& raw_in, const PluginRegistr
   std::vector<std::pair<std::string, RawValue>> bounds;
   PresetInfo preset = apply_preset(raw, bounds);
   ResolvedScenario out = resolve_sections(raw, registry);
+  out.dropped = raw.dropped;
   out.preset = std::move(preset);
   check_bounds(out, bounds, out.preset);
   return out;
@@ -451,8 +462,8 @@ ResolvedScenario resolve_scenario(const RawScenario& raw_in, const PluginRegistr
 ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& registry) {
   ResolvedScenario out;
   out.file = raw.file;
-  const std::vector<std::string> known = {"run",    "solid",       "contact",   "fluid",
-                                          "driver", "initializer", "diagnostic"};
+  std::vector<std::string> known = {"run"};
+  for (const auto& info : kRoles) known.emplace_back(info.section);
   for (const auto& name : raw.section_order) {
     const auto& values = raw.sections.at(name);
     std::string where = values.empty() ? (raw.headers.count(name) ? raw.headers.at(name).describe() : raw.file.string())
@@ -470,13 +481,21 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
       std::string hint = closest_match(head, known);
       std::string msg = where + ": unknown section [" + name + "]";
       if (!hint.empty()) msg += "; did you mean [" + hint + (hint == "diagnostic" ? ".NAME" : "") + "]?";
-      msg += " Sections: [run] [solid] [contact] [fluid] [driver] [initializer] [diagnostic.NAME]";
+      msg += " Sections: " + section_list();
       throw Error(msg);
     }
-    if (*role == Role::Diagnostic && name.find('.') == std::string::npos)
+    if (role_info(*role).named && name.find('.') == std::string::npos)
       throw Error(where + ": diagnostics take a name: write [diagnostic.NAME], e.g. "
                           "[diagnostic.compaction]");
     auto pit = values.find("plugin");
+    if (pit != values.end() && pit->second.text == "none") {
+      // plugin = none disables a section a scenario inherited (or --set removes one).
+      if (role_info(*role).required)
+        throw Error(pit->second.origin.describe() + ": [" + name + "] plugin = none: a scenario needs a " +
+                    to_string(*role) + " plugin (plugin = none disables only optional sections)");
+      out.disabled.push_back(name + " (" + pit->second.origin.describe() + ")");
+      continue;
+    }
     if (pit == values.end() || pit->second.text.empty()) {
       std::string valid;
       for (const auto& n : registry.names(*role)) valid += " " + n;
@@ -492,7 +511,9 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
     }
     out.sections.push_back({name, entry, parse_section(name, entry->options, values, raw.file)});
   }
-  for (const char* required : {"solid", "contact", "initializer"}) {
+  for (const auto& info : kRoles) {
+    if (!info.required) continue;
+    const char* required = info.section;
     if (!out.find(required)) {
       std::string valid;
       for (const auto& n : registry.names(*role_from_section(required))) valid += " " + n;

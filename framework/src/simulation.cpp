@@ -298,8 +298,24 @@ Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
       d.params->fail("interval", m.str());
     }
     dc.interval = d.every > 0 ? static_cast<double>(d.every) * F.dt : d.interval;
-    d.obj->check(dc);
+    try {
+      d.obj->check(dc);
+    } catch (const Unavailable& e) {
+      if (d.params->string("unavailable") == "fail")
+        throw Error(s.file.string() + ": " + e.what() + " (set [diagnostic." + d.name +
+                    "] unavailable = skip, or plugin = none)");
+      skipped_.push_back(e.what());
+      d.obj.reset();
+    }
   }
+  I.diags.erase(std::remove_if(I.diags.begin(), I.diags.end(), [](const Impl::Diag& d) { return !d.obj; }),
+                I.diags.end());
+  if (s.find("permeability") && I.fluid && !I.fluid->needs_permeability())
+    notes_.push_back("[permeability] " + std::string(s.find("permeability")->plugin->manifest->name) +
+                     " is not used: the fluid model " + s.find("fluid")->plugin->manifest->name +
+                     " has no Darcy flow");
+  if (s.find("permeability") && !I.fluid)
+    notes_.push_back("[permeability] is not used: the scenario has no [fluid]");
 }
 
 Simulation::~Simulation() = default;
@@ -340,6 +356,10 @@ std::string Simulation::check_report() const {
   o << "estimated wall  " << format_hms(F.estimated_wall_s) << " on one thread (at "
     << F.estimated_rate << " particle-steps/s, excluding initialisation)\n";
   if (!fluid_report_.empty()) o << fluid_report_;
+  for (const auto& d : s.disabled) o << "disabled        [" << d << "] by plugin = none\n";
+  for (const auto& d : s.dropped) o << "dropped key     " << d << "\n";
+  for (const auto& d : skipped_) o << "skipped         " << d << "\n";
+  for (const auto& d : notes_) o << "note            " << d << "\n";
   if (!s.preset.file.empty()) {
     o << "preset          " << s.preset.file.string() << ": " << s.preset.title << "\n";
     if (!s.preset.speedup.empty()) o << "  speed-up      " << s.preset.speedup << "\n";
@@ -365,6 +385,17 @@ Summary Simulation::run(const fs::path& run_dir) {
     summary.set("preset.outside_measured_region", static_cast<long long>(I.scenario.preset.warnings.size()));
     for (const auto& msg : I.scenario.preset.warnings) log.warn("{}", msg);
   }
+  for (const auto& d : skipped_) log.warn("skipped {}", d);
+  for (const auto& d : notes_) log.warn("{}", d);
+  for (const auto& d : I.scenario.dropped) log.info("dropped key {}", d);
+  auto joined = [](const std::vector<std::string>& v) {
+    std::string out;
+    for (const auto& x : v) out += (out.empty() ? "" : "; ") + x;
+    return out;
+  };
+  if (!skipped_.empty()) summary.set("composition.skipped", joined(skipped_));
+  if (!I.scenario.disabled.empty()) summary.set("composition.disabled", joined(I.scenario.disabled));
+  if (!I.scenario.dropped.empty()) summary.set("composition.dropped_keys", joined(I.scenario.dropped));
   summary.set("liquefy.version", std::string(version()));
   summary.set("liquefy.commit", std::string(commit()));
   summary.set("liquefy.plugin_abi", static_cast<long long>(kAbiVersion));
@@ -607,7 +638,7 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
                      const fs::path& out, bool force, bool quiet) {
   auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
   auto log = std::make_shared<spdlog::logger>("liquefy", console);
-  if (quiet) log->set_level(spdlog::level::warn);
+  if (quiet) console->set_level(spdlog::level::warn);  // the console only: log.txt keeps everything
   Simulation sim(resolved, registry, log);  // validates everything before the folder exists
 
   // One run per folder: a second run, even with --force, never replaces or mixes into a folder

@@ -11,4 +11,12 @@ class Error : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// A plugin that cannot serve this scenario as composed (a diagnostic that reads the pressure
+// grid under a fluid model without one). Thrown from Diagnostic::check; the scenario chooses:
+// [diagnostic.NAME] unavailable = skip (the default: skipped with a logged reason) or fail.
+class Unavailable : public Error {
+ public:
+  using Error::Error;
+};
+
 }  // namespace liquefy

@@ -19,6 +19,22 @@ namespace liquefy {
 inline constexpr int kAbiVersion = 6;
 
 enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
+
+// The one table of roles: the registry, the scenario reader's hints and the CLI are made from it.
+struct RoleInfo {
+  Role role;
+  const char* section;  // the scenario section: [contact], or [diagnostic.NAME] for Diagnostic
+  bool required;        // a scenario must have it (plugin = none is refused)
+  bool named;           // sections take a name: [diagnostic.NAME], several per scenario
+};
+inline constexpr RoleInfo kRoles[] = {
+    {Role::Solid, "solid", true, false},         {Role::Contact, "contact", true, false},
+    {Role::Fluid, "fluid", false, false},        {Role::Permeability, "permeability", false, false},
+    {Role::Driver, "driver", false, false},      {Role::Initializer, "initializer", true, false},
+    {Role::Diagnostic, "diagnostic", false, true}};
+const RoleInfo& role_info(Role r);
+// "[run] [solid] [contact] [fluid] [permeability] [driver] [initializer] [diagnostic.NAME]"
+std::string section_list();
 const char* to_string(Role r);
 std::optional<Role> role_from_section(const std::string& section);  // "diagnostic.x" -> Diagnostic
 

@@ -28,6 +28,9 @@ struct RawScenario {
   std::vector<std::string> section_order;
   std::map<std::string, std::map<std::string, RawValue>> sections;
   std::map<std::string, Origin> headers;  // where sections without keys were opened
+  // Keys dropped because a later file, --set or a matrix picked another plugin for their
+  // section ("[fluid] every = 10 (demo.ini:22): plugin dpp -> hpp (command line)"); check lists them.
+  std::vector<std::string> dropped;
 };
 
 // Reads a file and its `extends` chain. Throws liquefy::Error for a missing file, a syntax
@@ -62,6 +65,8 @@ struct ResolvedScenario {
   std::filesystem::path file;
   PresetInfo preset;
   std::vector<ResolvedSection> sections;
+  std::vector<std::string> disabled;  // sections removed by plugin = none ("fluid (demo.ini:3)")
+  std::vector<std::string> dropped;   // RawScenario::dropped
   const ResolvedSection* find(const std::string& name) const;
   std::vector<const ResolvedSection*> with_prefix(const std::string& prefix) const;
   // Every key, defaults included, as an INI text that reproduces the run.

@@ -60,6 +60,8 @@ class Simulation {
   std::unique_ptr<Impl> impl_;
   CheckFigures figures_;
   std::string fluid_report_;
+  std::vector<std::string> skipped_;  // diagnostics skipped as unavailable, with the reason
+  std::vector<std::string> notes_;    // sections present but unused
 };
 
 // The CLI's "run": creates the run folder (refusing to overwrite unless force), logs to it.

@@ -26,7 +26,7 @@ class Consolidation final : public Diagnostic {
 
   void check(const DiagnosticCheck& c) const override {
     if (!c.fluid_grid)
-      throw Error("[diagnostic] consolidation needs a fluid model with a pressure grid ([fluid] plugin = dpp)");
+      throw Unavailable("[diagnostic] consolidation needs a fluid model with a pressure grid ([fluid] plugin = dpp)");
   }
 
   void start(const DiagnosticContext& c, TimeSeries& out) override {

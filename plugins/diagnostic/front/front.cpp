@@ -80,8 +80,8 @@ class Front final : public Diagnostic {
 
   void check(const DiagnosticCheck& c) const override {
     if (!c.fluid_grid)
-      throw Error("[" + params_.section() +
-                  "] front needs a fluid model with a pressure grid ([fluid] plugin = dpp or drained)");
+      throw Unavailable("[" + params_.section() +
+                        "] front needs a fluid model with a pressure grid ([fluid] plugin = dpp or drained)");
     if (window_ == 0 && c.period <= 0)
       params_.fail("window", "window = 0 means one shaking period, but the scenario has no [driver]");
     if (window_ > 0 && window_ < c.dt) params_.fail("window", "the window is shorter than the time step");

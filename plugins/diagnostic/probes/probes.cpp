@@ -127,8 +127,8 @@ class Probes final : public Diagnostic {
   }
 
   [[noreturn]] void no_grid() const {
-    throw Error("[" + params_.section() +
-                "] probes needs a fluid model with a pressure grid ([fluid] plugin = dpp or drained)");
+    throw Unavailable("[" + params_.section() +
+                      "] probes needs a fluid model with a pressure grid ([fluid] plugin = dpp or drained)");
   }
   void check_depths(double depth) const {
     if (!(depth > 0)) return;  // unknown before the layer exists (a sediment initializer)

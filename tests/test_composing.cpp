@@ -1,0 +1,74 @@
+// Composing scenarios as a new user meets them: swapping the fluid model under diagnostics that
+// need its grid, disabling inherited sections, the keys a swap drops, unused sections, the
+// version, and --quiet keeping the run's log.
+#include <catch2/catch.hpp>
+
+#include "support.hpp"
+
+using namespace liquefy::test;
+
+namespace {
+const std::string demo = std::string(LIQUEFY_SOURCE_DIR) + "/scenarios/demo.ini";
+}
+
+TEST_CASE("the README's fluid swap: grid diagnostics are skipped with a reason, dropped keys "
+          "and the unused [permeability] are listed",
+          "[composing]") {
+  auto r = cli("check " + demo + " --set fluid.plugin=hpp");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK(r.out.find("skipped         [diagnostic.probes] probes needs a fluid model with a pressure grid") != std::string::npos);
+  CHECK(r.out.find("skipped         [diagnostic.front]") != std::string::npos);
+  CHECK(r.out.find("dropped key     [fluid] every = 10 (") != std::string::npos);
+  CHECK(r.out.find("demo.ini:20): plugin dpp -> hpp (command line)") != std::string::npos);
+  CHECK(r.out.find("note            [permeability] kozeny-carman is not used") != std::string::npos);
+}
+
+TEST_CASE("unavailable = fail makes a grid diagnostic under hpp an error naming the file",
+          "[composing]") {
+  auto r = cli("check " + demo + " --set fluid.plugin=hpp --set diagnostic.probes.unavailable=fail");
+  INFO(r.out);
+  CHECK(r.status == 1);
+  CHECK(r.out.find("demo.ini: [diagnostic.probes] probes needs a fluid model with a pressure grid") != std::string::npos);
+  CHECK(r.out.find("unavailable = skip, or plugin = none") != std::string::npos);
+}
+
+TEST_CASE("plugin = none disables an inherited section; required roles refuse it", "[composing]") {
+  auto r = cli("check " + demo + " --set diagnostic.snapshots.plugin=none --set driver.plugin=none " +
+               "--set diagnostic.probes.smooth_cycles=0 --set diagnostic.profiles.cycles=0 --set diagnostic.front.window=0.05");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK(r.out.find("[diagnostic.snapshots] snapshots") == std::string::npos);
+  CHECK(r.out.find("disabled        [diagnostic.snapshots (command line)] by plugin = none") != std::string::npos);
+  CHECK(r.out.find("shaking         none") != std::string::npos);
+  auto bad = cli("check " + demo + " --set contact.plugin=none");
+  CHECK(bad.status == 1);
+  CHECK(bad.out.find("[contact] plugin = none: a scenario needs a contact plugin") != std::string::npos);
+}
+
+TEST_CASE("unknown sections list every role's section, [permeability] included", "[composing]") {
+  const std::string dir = temp_dir("sections");
+  write_file(dir + "/s.ini", "[permeabilty]\nplugin = constant-kappa\n");
+  auto r = cli("check " + dir + "/s.ini");
+  CHECK(r.status == 1);
+  CHECK(r.out.find("did you mean [permeability]?") != std::string::npos);
+  CHECK(r.out.find("Sections: [run] [solid] [contact] [fluid] [permeability] [driver] [initializer] [diagnostic.NAME]") != std::string::npos);
+}
+
+TEST_CASE("liquefy --version, and summary.json records version, commit and each role's library", "[composing]") {
+  auto v = cli("--version");
+  CHECK(v.status == 0);
+  CHECK(v.out.rfind("liquefy 0.1.0 (commit ", 0) == 0);
+  const std::string dir = temp_dir("quiet");
+  auto r = cli("run " + demo + " --set run.duration=0.002 --set diagnostic.snapshots.plugin=none --out " + dir +
+               "/run --quiet");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK(r.out.find("[info]") == std::string::npos);  // quiet console
+  const std::string log = slurp(dir + "/run/log.txt");
+  CHECK(log.find("[info] run folder") != std::string::npos);  // the log keeps everything
+  const std::string summary = slurp(dir + "/run/summary.json");
+  CHECK(summary.find("\"commit\"") != std::string::npos);
+  CHECK(summary.find("\"sha256\"") != std::string::npos);
+  CHECK(summary.find("liquefy-dpp.so") != std::string::npos);
+}
