@@ -8,6 +8,7 @@
 
 #include "liquefy/registry.hpp"
 #include "liquefy/scenario.hpp"
+#include "liquefy/stepper.hpp"
 
 namespace liquefy::test {
 
@@ -64,17 +65,14 @@ struct DemRig {
   DemRig(const std::string& law_name, const std::map<std::string, std::string>& law_kv,
          const std::map<std::string, std::string>& solid_kv = {})
       : law(make<ContactLaw>(law_name, law_kv)), solid(make<SolidModel>("dem2d", solid_kv)) {}
-  void setup() {
+  std::unique_ptr<Stepper> stepper;  // the scheduler's own step (made by setup, with dt)
+  void setup(FluidModel* fluid = nullptr, long long every = 1) {
     solid->setup(w, *law);
+    stepper = std::make_unique<Stepper>(w, *solid, dt);
+    stepper->set_fluid(fluid, every);
     solid->compute_forces(w, dt);
   }
-  void step() {
-    solid->first_half(w, dt);
-    solid->compute_forces(w, dt);
-    solid->second_half(w, dt);
-    w.time += dt;
-    ++w.step;
-  }
+  void step() { stepper->step(); }
   // Index of the grain with this id (the solid reorders grains).
   std::size_t index(std::int64_t id) const {
     for (std::size_t i = 0; i < w.size(); ++i)

@@ -251,19 +251,14 @@ TEST_CASE("Darcy settling: a contact-free suspension settles at (kappa/eta)(1 - 
   fluid->setup(w, perm.get());
   fluid->update(w, 0, 0);
   rig.dt = 2.66e-7;
-  rig.setup();
   const int every = 10;
+  rig.setup(fluid.get(), every);
   // 0.6 ms: > 4 diffusion times t_d = 1.3e-4 s and > 10 Darcy relaxation times 5.4e-5 s.
   // Free grains have no restoring force towards the mean speed: a 0.3 % imbalance between the
   // bottom row (next to the wall, where the source sits) and the middle slowly accelerates the
   // middle (+5 % per 3 ms) until the lattice compacts, so the speed is read once settled.
   const long n = std::lround(6e-4 / rig.dt);
-  for (long k = 0; k < n; ++k) {
-    rig.solid->first_half(w, rig.dt);
-    if ((k + 1) % every == 0) fluid->update(w, static_cast<double>(k + 1) * rig.dt, every * rig.dt);
-    rig.solid->compute_forces(w, rig.dt);
-    rig.solid->second_half(w, rig.dt);
-  }
+  for (long k = 0; k < n; ++k) rig.step();
   double v = 0;
   int m = 0;
   for (std::size_t i = 0; i < w.size(); ++i)
@@ -340,9 +335,9 @@ TEST_CASE("fluid bad input: clear errors naming the cause", "[fluid][errors]") {
   CHECK_THROWS_WITH(run(f, {"fluid.spacing=0.005", "run.duration=1e-5"}),
                     Contains("[fluid] spacing = 0.005") && Contains("smaller than a grain"));
   CHECK_THROWS_WITH(check_output(f, {"permeability.alpha=-1"}),
-                    Contains("[permeability] alpha = -1") && Contains("must be > 0"));
+                    Contains("[permeability] alpha = -1") && Contains("expected a value > 0"));
   CHECK_THROWS_WITH(check_output(f, {"permeability.alpha=1e-5", "permeability.kappa0=1e-11"}),
-                    Contains("give alpha or kappa0, not both"));
+                    Contains("[permeability] alpha = 1e-05: give kappa0 or alpha, not both"));
   // a solver failure names the time and the cell; the outputs up to then are kept
   auto dir = temp_dir("cvfail");
   RunRequest req;

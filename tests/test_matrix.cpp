@@ -242,7 +242,7 @@ TEST_CASE("matrix validation: unknown keys, values out of range and missing figu
   CHECK_THAT(r.out, Contains("cell main/g0.1: ") && Contains("m.ini:4: [driver] unknown key 'gama'; did you mean 'gamma'?"));
   r = list(kHead + "[axis.g]\ndriver.gamma = 0.1, -1\n");
   CHECK(r.status == 1);
-  CHECK_THAT(r.out, Contains("cell main/g-1") && Contains("m.ini:4: [driver] gamma = -1: expected a value >= 0"));
+  CHECK_THAT(r.out, Contains("cell main/g-1") && Contains("m.ini:4: [driver] gamma = -1: expected a value > 0"));
   r = list(kHead + "[expect.x]\nvalue = front.measured.u_front_m_per_s\nmin = 0\nreason = r\n");
   CHECK(r.status == 1);
   CHECK_THAT(r.out, Contains("m.ini:4: [expect.x] value") &&

@@ -256,7 +256,29 @@ TEST_CASE("cross-field rules and bad physical input fail before any step runs", 
   }
   SECTION("frequency and gamma both given") {
     auto f = write_scenario("fg", scenario_text("gamma = 0.25", "gamma = 0.25\nfrequency = 10"));
-    CHECK_THROWS_WITH(construct(resolve(f)), Contains("give exactly one of frequency or gamma"));
+    CHECK_THROWS_WITH(construct(resolve(f)), Contains("[driver] gamma = 0.25: give frequency or gamma, not both (frequency is given at "));
+  }
+  SECTION("neither frequency nor gamma") {
+    auto f = write_scenario("fg0", scenario_text("gamma = 0.25", "start = 0"));
+    CHECK_THROWS_WITH(construct(resolve(f)), Contains("[driver] needs frequency or gamma"));
+  }
+  SECTION("an optional value: auto unsets, a legacy 0 reads as unset with a deprecation warning") {
+    auto f = write_scenario("dt0", scenario_text("gamma = 0.25", "gamma = 0.25"));
+    auto auto_dt = resolve(f, {"run.dt=auto"});
+    CHECK(!auto_dt.find("run")->params.has("dt"));
+    CHECK(auto_dt.warnings.empty());
+    auto zero = resolve(f, {"run.dt=0"});
+    CHECK(!zero.find("run")->params.has("dt"));
+    REQUIRE(zero.warnings.size() == 1);
+    CHECK_THAT(zero.warnings[0], Contains("[run] dt = 0 is read as unset") && Contains("deprecated"));
+    CHECK_THAT(zero.to_ini(), Contains("dt = auto    # [s] unset: automatic"));
+    CHECK_THROWS_WITH(resolve(f, {"run.dt=-1"}), Contains("[run] dt = -1: expected a value > 0"));
+  }
+  SECTION("every error of a scenario in one pass") {
+    auto f = write_scenario("many", scenario_text("gamma = 0.25", "gamma = 0.25"));
+    CHECK_THROWS_WITH(resolve(f, {"contact.kn=-1", "contact.mu=abc", "run.duration=-2"}),
+                      Contains("3 errors in ") && Contains("[contact] kn = -1") &&
+                          Contains("[contact] mu = abc") && Contains("[run] duration = -2"));
   }
 }
 

@@ -82,7 +82,13 @@ static void describe(const std::string& title, const std::string& description,
       std::cout << ", one of:";
       for (const auto& c : s.choices) std::cout << " " << c;
     }
+    if (s.optional) std::cout << "; unset: " << s.unset;
     std::cout << ")\n" << std::string(w + 4, ' ') << s.help << "\n";
+  }
+  for (const auto& g : opts.groups()) {
+    std::cout << "  " << (g.required ? "exactly one of:" : "at most one of:");
+    for (const auto& n : g.names) std::cout << " " << n;
+    std::cout << "\n";
   }
 }
 

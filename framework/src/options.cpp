@@ -51,6 +51,19 @@ static std::string fmt_real(double v) {
   return s.str();
 }
 
+static OptionSpec spec_of(std::string name, OptionType type, std::string def, std::string unit,
+                          std::string help, Range range, std::vector<std::string> choices) {
+  OptionSpec s;
+  s.name = std::move(name);
+  s.type = type;
+  s.default_value = std::move(def);
+  s.unit = std::move(unit);
+  s.help = std::move(help);
+  s.range = range;
+  s.choices = std::move(choices);
+  return s;
+}
+
 OptionSet& OptionSet::add(OptionSpec spec) {
   if (find(spec.name)) throw Error("option '" + spec.name + "' declared twice");
   specs_.push_back(std::move(spec));
@@ -59,27 +72,49 @@ OptionSet& OptionSet::add(OptionSpec spec) {
 
 OptionSet& OptionSet::real(std::string name, double def, std::string unit, std::string help,
                            Range range) {
-  return add({std::move(name), OptionType::Real, fmt_real(def), std::move(unit), std::move(help),
-              range, {}});
+  return add(spec_of(std::move(name), OptionType::Real, fmt_real(def), std::move(unit), std::move(help),
+              range, {}));
 }
 OptionSet& OptionSet::integer(std::string name, long long def, std::string help, Range range) {
-  return add({std::move(name), OptionType::Integer, std::to_string(def), "", std::move(help),
-              range, {}});
+  return add(spec_of(std::move(name), OptionType::Integer, std::to_string(def), "", std::move(help),
+              range, {}));
 }
 OptionSet& OptionSet::boolean(std::string name, bool def, std::string help) {
-  return add({std::move(name), OptionType::Boolean, def ? "true" : "false", "", std::move(help),
-              {}, {}});
+  return add(spec_of(std::move(name), OptionType::Boolean, def ? "true" : "false", "", std::move(help),
+              {}, {}));
 }
 OptionSet& OptionSet::string(std::string name, std::string def, std::string help,
                              std::vector<std::string> choices) {
-  return add({std::move(name), OptionType::String, std::move(def), "", std::move(help), {},
-              std::move(choices)});
+  return add(spec_of(std::move(name), OptionType::String, std::move(def), "", std::move(help), {},
+              std::move(choices)));
 }
 
 OptionSet& OptionSet::input_file(std::string name, std::string def, std::string help) {
-  OptionSpec s{std::move(name), OptionType::String, std::move(def), "", std::move(help), {}, {}};
+  OptionSpec s = spec_of(std::move(name), OptionType::String, std::move(def), "", std::move(help), {}, {});
   s.input_file = true;
   return add(std::move(s));
+}
+
+OptionSet& OptionSet::optional_real(std::string name, std::string unit, std::string help,
+                                    std::string unset, Range range) {
+  OptionSpec s = spec_of(std::move(name), OptionType::Real, "auto", std::move(unit), std::move(help), range, {});
+  s.optional = true;
+  s.unset = std::move(unset);
+  return add(std::move(s));
+}
+
+OptionSet& OptionSet::legacy_zero() {
+  if (specs_.empty() || !specs_.back().optional)
+    throw Error("legacy_zero: the last declared option is not an optional value");
+  specs_.back().legacy_zero_unset = true;
+  return *this;
+}
+
+OptionSet& OptionSet::one_of(std::vector<std::string> names, bool required) {
+  for (const auto& n : names)
+    if (!find(n)) throw Error("one_of: option '" + n + "' is not declared (declare the members first)");
+  groups_.push_back({std::move(names), required});
+  return *this;
 }
 
 const OptionSpec* OptionSet::find(const std::string& name) const {
@@ -99,6 +134,10 @@ po::options_description OptionSet::description(const std::string& caption) const
   for (const auto& s : specs_) {
     std::string help = s.help;
     if (!s.unit.empty()) help += " [" + s.unit + "]";
+    if (s.optional) {  // no default: parsed only when given
+      d.add_options()(s.name.c_str(), po::value<double>(), help.c_str());
+      continue;
+    }
     switch (s.type) {
       case OptionType::Real:
         d.add_options()(s.name.c_str(),

@@ -30,6 +30,13 @@ const RoleInfo& role_info(Role r) {
 
 const char* to_string(Role r) { return role_info(r).section; }
 
+bool kept_on_plugin_swap(const std::string& section, const std::string& key) {
+  const auto role = role_from_section(section);
+  if (role == Role::Fluid) return key == "rho_f";
+  if (role == Role::Diagnostic) return key == "interval" || key == "every" || key == "unavailable";
+  return false;
+}
+
 std::string section_list() {
   std::string out = "[run]";
   for (const auto& info : kRoles)
@@ -47,9 +54,16 @@ std::optional<Role> role_from_section(const std::string& section) {
 void add_framework_options(Role role, OptionSet& o) {
   switch (role) {
     case Role::Fluid:  // a plugin may declare its own default coupling interval
+      // One fluid density for every plugin that needs it (an initializer's buoyancy too).
+      o.real("rho_f", 1000.0, "kg/m^3", "Fluid density", Range::non_negative());
       if (!o.find("every"))
         o.integer("every", 1, "Advance the fluid every n solid steps (coupling interval)",
                   Range::at_least(1));
+      o.optional_real("coupling_interval", "s",
+                      "Advance the fluid every this many seconds (rounded to whole solid steps), "
+                      "instead of every n steps: the same coupling whatever the contact law's step",
+                      "every n steps", Range::positive())
+          .one_of({"every", "coupling_interval"});
       break;
     case Role::Diagnostic:
       o.real("interval", 1e-3, "s", "Simulated time between executions", Range::positive());

@@ -22,8 +22,9 @@ const OptionSet& run_options() {
     OptionSet o;
     o.string("title", "", "Free text describing the scenario")
         .real("duration", 1.0, "s", "Simulated time after initialisation", Range::non_negative())
-        .real("dt", 0.0, "s", "Solid time step; 0 = automatic: dt_factor * sqrt(m_min / k_n)",
-              Range::non_negative())
+        .optional_real("dt", "s", "Solid time step",
+                       "automatic, dt_factor * sqrt(m_min / k_n)", Range::positive())
+        .legacy_zero()
         .real("dt_factor", 0.1, "1", "Automatic time step as a fraction of sqrt(m_min / k_n)",
               {0.0, 1.0, true, false})
         .real("max_dt_ratio", 0.2, "1",
@@ -165,12 +166,16 @@ void load_into(const fs::path& file, RawScenario& out, std::vector<fs::path>& st
     // A derived file that picks another plugin for a section starts that section afresh: the
     // base's keys belonged to the other plugin.
     if (mine[s].count("plugin") && dst.count("plugin") && dst["plugin"].text != mine[s]["plugin"].text) {
+      std::map<std::string, RawValue> kept;
       for (const auto& [k, v] : dst)
-        if (k != "plugin" && !mine[s].count(k))
+        if (k != "plugin" && kept_on_plugin_swap(s, k)) kept[k] = v;
+      for (const auto& [k, v] : dst)
+        if (k != "plugin" && !mine[s].count(k) && !kept.count(k))
           out.dropped.push_back("[" + s + "] " + k + " = " + v.text + " (" + v.origin.describe() +
                                 "): plugin " + dst["plugin"].text + " -> " + mine[s]["plugin"].text +
                                 " (" + mine[s]["plugin"].origin.describe() + ")");
       dst.clear();
+      dst.insert(kept.begin(), kept.end());
     }
     for (auto& [k, v] : mine[s]) dst[k] = v;  // derived file overrides its base
   }
@@ -208,7 +213,8 @@ void apply_override(RawScenario& s, const std::string& section, const std::strin
     // keys set on the command line or by a matrix stay.
     for (auto it = sec.begin(); it != sec.end();) {
       const std::string& f = it->second.origin.file;
-      const bool keep = f == "command line" || (f == value.origin.file && it->first != "plugin");
+      const bool keep = f == "command line" || (f == value.origin.file && it->first != "plugin") ||
+                        kept_on_plugin_swap(section, it->first);
       if (!keep && it->first != "plugin")
         s.dropped.push_back("[" + section + "] " + it->first + " = " + it->second.text + " (" +
                             it->second.origin.describe() + "): plugin " + sec["plugin"].text +
@@ -225,6 +231,8 @@ Params parse_section(const std::string& section, const OptionSet& options,
                      const std::map<std::string, RawValue>& values, const fs::path& file) {
   std::map<std::string, Value> out;
   std::map<std::string, Origin> origins;
+  // Every error of the section in one pass (one per line), not only the first.
+  std::vector<std::string> errors;
   for (const auto& [key, raw] : values) {
     if (key == "plugin") continue;
     const OptionSpec* spec = options.find(key);
@@ -234,7 +242,7 @@ Params parse_section(const std::string& section, const OptionSet& options,
       if (!hint.empty()) msg += "; did you mean '" + hint + "'?";
       msg += " Valid keys:";
       for (const auto& n : options.names()) msg += " " + n;
-      throw Error(msg);
+      errors.push_back(msg);
     }
   }
   po::options_description desc = options.description(section);
@@ -242,6 +250,7 @@ Params parse_section(const std::string& section, const OptionSet& options,
   // The declared defaults as typed values, once (for "given its default value").
   po::variables_map defaults;
   po::store(po::parsed_options(&desc), defaults);
+  std::vector<std::string> notes;
   auto parse_default = [&](const OptionSpec& spec) -> Value {
     switch (spec.type) {
       case OptionType::Real: return defaults[spec.name].as<double>();
@@ -251,11 +260,22 @@ Params parse_section(const std::string& section, const OptionSet& options,
     }
     return defaults[spec.name].as<std::string>();
   };
-  for (const auto& spec : options.specs()) {
+  for (const auto& spec : options.specs()) try {
     auto it = values.find(spec.name);
     const bool given = it != values.end();
     const std::string text = given ? it->second.text : spec.default_value;
     Origin origin = given ? it->second.origin : Origin{"default", 0};
+    if (spec.optional) {
+      origins[spec.name] = origin;
+      if (text == "auto") continue;  // unset
+      double zero = 1;
+      if (spec.legacy_zero_unset && read_number(text, zero) && zero == 0) {
+        notes.push_back(origin.describe() + ": [" + section + "] " + spec.name + " = " + text +
+                        " is read as unset (" + spec.unset + "); write " + spec.name +
+                        " = auto or leave it out: 0 for \"unset\" is deprecated");
+        continue;
+      }
+    }
     const std::string unit = spec.unit.empty() ? "" : " [" + spec.unit + "]";
     auto bad = [&](const std::string& expected) -> Error {
       return Error(origin.describe() + ": [" + section + "] " + spec.name + " = " + text +
@@ -303,11 +323,35 @@ Params parse_section(const std::string& section, const OptionSet& options,
     }
     out[spec.name] = v;
     origins[spec.name] = origin;
+    if (given && spec.optional) continue;
     if (given && format_value(v) == format_value(parse_default(spec))) default_valued.push_back(spec.name);
+  } catch (const Error& e) {
+    errors.push_back(e.what());
   }
-  (void)file;
+  if (!errors.empty()) {
+    std::string all;
+    for (const auto& e : errors) all += (all.empty() ? "" : "\n") + e;
+    throw Error(all);
+  }
+  // One-of groups: at most one member given (a default does not count), exactly one if required.
+  for (const auto& g : options.groups()) {
+    std::vector<std::string> set;
+    for (const auto& n : g.names)
+      if (out.count(n) && origins[n].file != "default") set.push_back(n);
+    std::string list;
+    for (const auto& n : g.names) list += (list.empty() ? "" : " or ") + n;
+    if (set.size() > 1)
+      throw Error(origins[set[1]].describe() + ": [" + section + "] " + set[1] + " = " +
+                  format_value(out[set[1]]) + ": give " + list + ", not both (" + set[0] +
+                  " is given at " + origins[set[0]].describe() + ")");
+    if (g.required && set.empty())
+      throw Error(values.empty() ? file.string() + ": [" + section + "] needs " + list
+                                 : values.begin()->second.origin.describe() + ": [" + section +
+                                       "] needs " + list);
+  }
   Params params(section, std::move(out), std::move(origins));
   for (const auto& k : default_valued) params.mark_default_valued(k);
+  for (auto& n : notes) params.add_note(std::move(n));
   return params;
 }
 
@@ -334,6 +378,11 @@ std::string ResolvedScenario::to_ini() const {
     if (s.plugin) o << "plugin = " << s.plugin->manifest->name << "\n";
     const OptionSet& opts = s.plugin ? s.plugin->options : run_options();
     for (const auto& spec : opts.specs()) {
+      if (spec.optional && !s.params.has(spec.name)) {
+        o << spec.name << " = auto    # " << (spec.unit.empty() ? "" : "[" + spec.unit + "] ")
+          << "unset: " << spec.unset << "\n";
+        continue;
+      }
       const Value& v = s.params.values().at(spec.name);
       if (!s.plugin && spec.name == "preset" && !std::get<std::string>(v).empty()) {
         // its keys are written with the values it gave; applying it again would override what
@@ -464,7 +513,8 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
   out.file = raw.file;
   std::vector<std::string> known = {"run"};
   for (const auto& info : kRoles) known.emplace_back(info.section);
-  for (const auto& name : raw.section_order) {
+  std::vector<std::string> errors;  // every section's errors in one pass
+  for (const auto& name : raw.section_order) try {
     const auto& values = raw.sections.at(name);
     std::string where = values.empty() ? (raw.headers.count(name) ? raw.headers.at(name).describe() : raw.file.string())
                                        : values.begin()->second.origin.describe();
@@ -473,6 +523,7 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
         throw Error(values.at("plugin").origin.describe() +
                     ": [run] takes no 'plugin' key (it holds the framework's own settings)");
       out.sections.push_back({name, nullptr, parse_section(name, run_options(), values, raw.file)});
+      for (const auto& n : out.sections.back().params.notes()) out.warnings.push_back(n);
       continue;
     }
     auto role = role_from_section(name);
@@ -510,6 +561,9 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
                   pit->second.text + ": " + e.what());
     }
     out.sections.push_back({name, entry, parse_section(name, entry->options, values, raw.file)});
+    for (const auto& n : out.sections.back().params.notes()) out.warnings.push_back(n);
+  } catch (const Error& e) {
+    errors.push_back(e.what());
   }
   for (const auto& info : kRoles) {
     if (!info.required) continue;
@@ -517,9 +571,18 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
     if (!out.find(required)) {
       std::string valid;
       for (const auto& n : registry.names(*role_from_section(required))) valid += " " + n;
-      throw Error(raw.file.string() + ": missing section [" + required + "] (plugin =" + valid +
-                  ")");
+      errors.push_back(raw.file.string() + ": missing section [" + required + "] (plugin =" + valid +
+                       ")");
     }
+  }
+  if (errors.size() == 1) throw Error(errors.front());
+  if (!errors.empty()) {
+    std::string all = std::to_string(errors.size()) + " errors in " + raw.file.string() + ":";
+    for (auto e : errors) {
+      for (std::size_t k = e.find('\n'); k != std::string::npos; k = e.find('\n', k + 3)) e.replace(k, 1, "\n  ");
+      all += "\n  " + e;
+    }
+    throw Error(all);
   }
   if (!out.find("run"))
     out.sections.insert(out.sections.begin(),

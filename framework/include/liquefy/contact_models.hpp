@@ -5,6 +5,9 @@
 // torques on i.
 #include <algorithm>
 #include <cmath>
+#include <limits>
+
+#include "liquefy/options.hpp"
 
 namespace liquefy::contact {
 
@@ -15,6 +18,29 @@ inline double linear_normal(double kn, double gamma, double m_eff, double overla
   double f = kn * overlap + gamma * m_eff * vn;
   if (clip) f = std::max(f, 0.0);
   return f;
+}
+
+// Duration of a head-on contact under the linear spring-dashpot force (effective mass m):
+// pi / omega_d unclipped; clipped, the contact ends where k delta + gamma m delta' vanishes,
+// sin(wd t)(w0^2 - gamma^2/2) = -gamma wd cos(wd t), the first root with wd t in (0, pi).
+// Infinite when overdamped.
+inline double linear_collision_time(double kn, double gamma, double m, bool clip) {
+  const double w0sq = kn / m;
+  const double wdsq = w0sq - 0.25 * gamma * gamma;
+  if (wdsq <= 0) return std::numeric_limits<double>::infinity();
+  const double wd = std::sqrt(wdsq);
+  if (!clip) return M_PI / wd;
+  return std::atan2(gamma * wd, -(w0sq - 0.5 * gamma * gamma)) / wd;
+}
+
+// The linear spring-dashpot's options: kn, ks, gamma, mu (the paper's Table I defaults), for
+// every law built on it.
+inline OptionSet& declare_linear_spring_dashpot(OptionSet& o) {
+  return o.real("kn", 1e8, "N/m", "Normal spring stiffness k_n", Range::positive())
+      .real("ks", 2.64e8, "N/m", "Tangential spring stiffness k_s", Range::positive())
+      .real("gamma", 2.16e5, "1/s", "Normal damping rate (force = gamma m_eff d(delta)/dt)",
+            Range::non_negative())
+      .real("mu", 0.5, "1", "Coulomb friction coefficient", Range::non_negative());
 }
 
 // Incremental tangential spring with an optional dashpot and a Coulomb limit:

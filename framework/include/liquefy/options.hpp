@@ -37,6 +37,18 @@ struct OptionSpec {
   // String options naming a file the run reads: resolved.ini writes its absolute path (a run
   // folder re-runs from anywhere) and a matrix cell's identity includes its content.
   bool input_file = false;
+  // Optional values: no default; unset unless given (`auto` says so explicitly, and is what
+  // resolved.ini writes). `unset` says what the plugin does then ("automatic: 0.1 sqrt(m/k)").
+  bool optional = false;
+  std::string unset;
+  // Scenarios of liquefy <= 0.1 wrote 0 for "unset": read as unset, with a deprecation note.
+  bool legacy_zero_unset = false;
+};
+
+// Options of which at most one (or exactly one, when `required`) may be given.
+struct OptionGroup {
+  std::vector<std::string> names;
+  bool required = false;
 };
 
 // Builder used by plugins in their `declare` function.
@@ -49,9 +61,19 @@ class OptionSet {
   OptionSet& string(std::string name, std::string def, std::string help,
                     std::vector<std::string> choices = {});
   OptionSet& input_file(std::string name, std::string def, std::string help);
+  // A real with no default: Params::optional_real is empty unless the scenario gives it.
+  OptionSet& optional_real(std::string name, std::string unit, std::string help, std::string unset,
+                           Range range = {});
+  // At most one of `names` may be given (exactly one when `required`); checked by parse_section
+  // naming both places. Declare the members first.
+  OptionSet& one_of(std::vector<std::string> names, bool required = false);
+  // Marks the last declared optional value: a 0 given for it (liquefy <= 0.1's "unset") is read
+  // as unset with a deprecation note, so old scenarios and run folders still run.
+  OptionSet& legacy_zero();
   OptionSet& add(OptionSpec spec);
 
   const std::vector<OptionSpec>& specs() const { return specs_; }
+  const std::vector<OptionGroup>& groups() const { return groups_; }
   const OptionSpec* find(const std::string& name) const;
   std::vector<std::string> names() const;
   // The Program_options view of the same declaration (typed values with defaults).
@@ -59,6 +81,7 @@ class OptionSet {
 
  private:
   std::vector<OptionSpec> specs_;
+  std::vector<OptionGroup> groups_;
 };
 
 using Value = std::variant<double, long long, bool, std::string>;
@@ -88,7 +111,16 @@ class Params {
   // A string option holding comma-separated numbers ("0.07, 0.14"); fails naming the key on
   // anything else. Empty string: empty list.
   std::vector<double> real_list(const std::string& key) const;
+  // False for an optional value left unset.
   bool has(const std::string& key) const { return values_.count(key) != 0; }
+  // An optional real: empty when unset.
+  std::optional<double> optional_real(const std::string& key) const {
+    if (!has(key)) return std::nullopt;
+    return real(key);
+  }
+  // Deprecation notes found while parsing (a legacy 0 for "unset"), with their origin.
+  const std::vector<std::string>& notes() const { return notes_; }
+  void add_note(std::string n) { notes_.push_back(std::move(n)); }
   // True when the key was not given, or was given its declared default value (a resolved.ini
   // writes every key: re-running it must mean the same as the scenario it came from).
   bool is_default(const std::string& key) const;
@@ -109,6 +141,7 @@ class Params {
   std::map<std::string, Value> values_;
   std::map<std::string, Origin> origins_;
   std::vector<std::string> default_valued_;
+  std::vector<std::string> notes_;
 };
 
 std::string format_value(const Value& v);

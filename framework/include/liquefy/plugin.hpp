@@ -36,6 +36,9 @@ const RoleInfo& role_info(Role r);
 // "[run] [solid] [contact] [fluid] [permeability] [driver] [initializer] [diagnostic.NAME]"
 std::string section_list();
 const char* to_string(Role r);
+// Framework-owned keys that keep their value when a scenario swaps a section's plugin (they do
+// not belong to the plugin): [fluid] rho_f, a diagnostic's interval / every / unavailable.
+bool kept_on_plugin_swap(const std::string& section, const std::string& key);
 std::optional<Role> role_from_section(const std::string& section);  // "diagnostic.x" -> Diagnostic
 
 // Handed to a factory: the host's logger for this plugin instance. File options resolve with
@@ -43,6 +46,10 @@ std::optional<Role> role_from_section(const std::string& section);  // "diagnost
 struct PluginContext {
   std::shared_ptr<spdlog::logger> log;
   std::string instance;  // the section name, e.g. "diagnostic.compaction"
+  // Physical quantities shared by every plugin, declared once by the framework: [run] gravity
+  // (magnitude) and the scenario's [fluid] rho_f (0 without a fluid).
+  double gravity = 9.81;      // [m/s^2]
+  double fluid_density = 0;  // [kg/m^3]
 };
 
 struct Manifest {

@@ -67,6 +67,7 @@ struct ResolvedScenario {
   std::vector<ResolvedSection> sections;
   std::vector<std::string> disabled;  // sections removed by plugin = none ("fluid (demo.ini:3)")
   std::vector<std::string> dropped;   // RawScenario::dropped
+  std::vector<std::string> warnings;  // deprecations met while parsing (Params::notes)
   const ResolvedSection* find(const std::string& name) const;
   std::vector<const ResolvedSection*> with_prefix(const std::string& prefix) const;
   // Every key, defaults included, as an INI text that reproduces the run.

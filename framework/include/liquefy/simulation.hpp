@@ -1,13 +1,8 @@
 #pragma once
-// The scheduler: composes a simulation from a resolved scenario and runs it.
-//
-// Order within one solid step (t -> t + dt), documented in docs/user-guide.md:
-//   1. solid.first_half      half kick of free grains, drift of all grains
-//   2. driver.apply(t + dt)  wall grains to their prescribed position and velocity
-//   3. fluid.update          every `fluid.every` steps: grains -> fluid -> forces on grains
-//   4. solid.compute_forces  contacts (one batch call to the contact law), gravity, fluid force
-//   5. solid.second_half     half kick
-//   6. diagnostics           each at its own interval
+// The scheduler: composes a simulation from a resolved scenario and runs it. One step is
+// liquefy::Stepper's (liquefy/stepper.hpp: solid, walls, fluid, forces, kick, guard), the same
+// for runs, preparation stages and the tests; diagnostics run after each step at their own
+// interval.
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -55,13 +50,11 @@ class Simulation {
   // Runs the scenario writing into run_dir (which must exist). Returns the summary.
   Summary run(const std::filesystem::path& run_dir);
 
+  struct Impl;  // the scheduler's parts (framework/src/simulation_impl.hpp)
+
  private:
-  struct Impl;
   std::unique_ptr<Impl> impl_;
   CheckFigures figures_;
-  std::string fluid_report_;
-  std::vector<std::string> skipped_;  // diagnostics skipped as unavailable, with the reason
-  std::vector<std::string> notes_;    // sections present but unused
 };
 
 // The CLI's "run": creates the run folder (refusing to overwrite unless force), logs to it.

@@ -44,15 +44,7 @@ class LinearSpringDashpot final : public ContactLaw {
   }
 
   double collision_time(double m, double) const override {
-    const double w0sq = kn_ / m;
-    const double wdsq = w0sq - 0.25 * gamma_ * gamma_;
-    if (wdsq <= 0) return std::numeric_limits<double>::infinity();  // overdamped
-    const double wd = std::sqrt(wdsq);
-    if (!clip_) return M_PI / wd;
-    // Force k delta + gamma m delta' vanishes where sin(wd t) (w0^2 - gamma^2/2) = -gamma wd
-    // cos(wd t): the first root with sin > 0, i.e. wd t in (0, pi).
-    const double theta = std::atan2(gamma_ * wd, -(w0sq - 0.5 * gamma_ * gamma_));
-    return theta / wd;
+    return contact::linear_collision_time(kn_, gamma_, m, clip_);
   }
   double stiffness_time(double m, double) const override { return std::sqrt(m / kn_); }
   double damping_rate(double, double) const override { return gamma_; }
@@ -64,12 +56,7 @@ class LinearSpringDashpot final : public ContactLaw {
 };
 
 void declare(OptionSet& o) {
-  o.real("kn", 1e8, "N/m", "Normal spring stiffness k_n", Range::positive())
-      .real("ks", 2.64e8, "N/m", "Tangential spring stiffness k_s", Range::positive())
-      .real("gamma", 2.16e5, "1/s", "Normal damping rate (force = gamma m_eff d(delta)/dt)",
-            Range::non_negative())
-      .real("mu", 0.5, "1", "Coulomb friction coefficient", Range::non_negative())
-      .boolean("clip", true,
+  contact::declare_linear_spring_dashpot(o).boolean("clip", true,
                "Clip the normal force at 0 (no attraction while separating); false reproduces "
                "LAMMPS gran/hooke/history");
 }

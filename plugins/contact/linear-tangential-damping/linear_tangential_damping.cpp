@@ -37,10 +37,7 @@ class LinearTangentialDamping final : public ContactLaw {
   }
 
   double collision_time(double m, double) const override {
-    const double w0sq = kn_ / m, wdsq = w0sq - 0.25 * gamma_ * gamma_;
-    if (wdsq <= 0) return std::numeric_limits<double>::infinity();
-    const double wd = std::sqrt(wdsq);
-    return std::atan2(gamma_ * wd, -(w0sq - 0.5 * gamma_ * gamma_)) / wd;  // clipped force's end
+    return contact::linear_collision_time(kn_, gamma_, m, true);
   }
   // The normal spring sets the time step rule, as for linear-spring-dashpot (same dt_factor).
   double stiffness_time(double m, double) const override { return std::sqrt(m / kn_); }
@@ -52,13 +49,9 @@ class LinearTangentialDamping final : public ContactLaw {
 };
 
 void declare(OptionSet& o) {
-  o.real("kn", 1e8, "N/m", "Normal spring stiffness k_n", Range::positive())
-      .real("ks", 2.64e8, "N/m", "Tangential spring stiffness k_s", Range::positive())
-      .real("gamma", 2.16e5, "1/s", "Normal damping rate (force = gamma m_eff d(delta)/dt)",
-            Range::non_negative())
+  contact::declare_linear_spring_dashpot(o)
       .real("gamma_t", 1e5, "1/s", "Tangential damping rate (force = -gamma_t m_eff v_t)",
-            Range::non_negative())
-      .real("mu", 0.5, "1", "Coulomb friction coefficient", Range::non_negative());
+            Range::non_negative());
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {

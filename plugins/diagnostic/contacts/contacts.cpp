@@ -24,13 +24,13 @@ namespace {
 class Contacts final : public Diagnostic {
  public:
   explicit Contacts(const Params& p)
-      : params_(p), spacing_(p.real("spacing")), threshold_(p.real("force_threshold")) {}
+      : params_(p), spacing_(p.optional_real("spacing")), threshold_(p.real("force_threshold")) {}
 
   void start(const DiagnosticContext& c, TimeSeries& out) override {
     const World& w = c.world;
     const LayerMeasure m = measure_layer(w, 0.02);
     const double d = m.mean_diameter;
-    dy_ = spacing_ > 0 ? spacing_ : 2 * d;
+    dy_ = spacing_ ? *spacing_ : 2 * d;
     if (dy_ < 0.5 * d) {
       std::ostringstream msg;
       msg << "spacing " << dy_ << " m is below half a mean grain diameter (" << d << " m)";
@@ -110,7 +110,8 @@ class Contacts final : public Diagnostic {
     double t = -1, z = 0, zl = 0, floating = 0;
   };
   Params params_;
-  double spacing_, threshold_, dy_ = 0, f_min_ = 0;
+  std::optional<double> spacing_;
+  double threshold_, dy_ = 0, f_min_ = 0;
   std::size_t rows_ = 1;
   std::vector<int> ends_, loaded_;
   bool have_first_ = false;
@@ -118,7 +119,8 @@ class Contacts final : public Diagnostic {
 };
 
 void declare(OptionSet& o) {
-  o.real("spacing", 0.0, "m", "Row spacing; 0 = 2 mean grain diameters", Range::non_negative())
+  o.optional_real("spacing", "m", "Row spacing", "2 mean grain diameters", Range::positive())
+      .legacy_zero()
       .real("force_threshold", 0.1, "1",
             "A contact bears load when its normal force exceeds this fraction of the mean "
             "grain's buoyant weight",

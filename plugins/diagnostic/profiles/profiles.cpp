@@ -25,7 +25,7 @@ class Profiles final : public Diagnostic {
  public:
   explicit Profiles(const Params& p)
       : params_(p), cycles_(p.integer("cycles")), window_(p.real("window")),
-        spacing_(p.real("spacing")), column_(p.real("column_width")) {}
+        spacing_(p.optional_real("spacing")), column_(p.real("column_width")) {}
 
   void check(const DiagnosticCheck& c) const override {
     if (window_ == 0 && cycles_ > 0 && c.period <= 0)
@@ -51,7 +51,7 @@ class Profiles final : public Diagnostic {
       const LayerMeasure m = measure_layer(w, column_);
       const double d = m.mean_diameter;
       const double level = std::max(c.fluid ? c.fluid->level() : 0.0, m.height + 2 * d);
-      const double spacing = spacing_ > 0 ? spacing_ : 2 * d;
+      const double spacing = spacing_ ? *spacing_ : 2 * d;
       if (spacing < d) {
         std::ostringstream msg;
         msg << "spacing " << spacing << " m is below a mean grain diameter (" << d
@@ -91,7 +91,9 @@ class Profiles final : public Diagnostic {
  private:
   Params params_;
   long long cycles_;
-  double window_, spacing_, column_;
+  double window_;
+  std::optional<double> spacing_;
+  double column_;
   LayerReference ref_;
   WindowedProfiles avg_;
   std::optional<FluidGrid> own_;
@@ -103,9 +105,9 @@ void declare(OptionSet& o) {
             Range::non_negative())
       .real("window", 0.0, "s", "Averaging window in seconds (overrides cycles when > 0)",
             Range::non_negative())
-      .real("spacing", 0.0, "m",
-            "Row spacing when the fluid has no grid (hpp, none); 0 = 2 mean grain diameters",
-            Range::non_negative())
+      .optional_real("spacing", "m", "Row spacing when the fluid has no grid (hpp, none)",
+                     "2 mean grain diameters", Range::positive())
+      .legacy_zero()
       .real("column_width", 0.02, "m", "Column width for the initial layer porosity phi0",
             Range::positive());
 }

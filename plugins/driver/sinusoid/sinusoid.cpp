@@ -13,13 +13,12 @@ namespace {
 
 class Sinusoid final : public Driver {
  public:
-  explicit Sinusoid(const Params& p)
-      : A_(p.real("amplitude")), start_(p.real("start")), duration_(p.real("duration")) {
-    const double f = p.real("frequency"), G = p.real("gamma"), g = p.real("g");
-    if ((f > 0) == (G > 0))
-      p.fail(f > 0 ? "gamma" : "frequency",
-             "give exactly one of frequency or gamma (the other follows from A omega^2 / g)");
-    omega_ = f > 0 ? 2 * M_PI * f : std::sqrt(G * g / A_);
+  Sinusoid(const Params& p, double g)
+      : A_(p.real("amplitude")), start_(p.real("start")),
+        duration_(p.optional_real("duration").value_or(0.0)) {
+    // frequency or gamma, exactly one (checked by the declaration); g is [run] gravity.
+    const auto f = p.optional_real("frequency");
+    omega_ = f ? 2 * M_PI * *f : std::sqrt(*p.optional_real("gamma") * g / A_);
     gamma_ = A_ * omega_ * omega_ / g;
   }
 
@@ -54,17 +53,20 @@ class Sinusoid final : public Driver {
 
 void declare(OptionSet& o) {
   o.real("amplitude", 0.0431e-2, "m", "Displacement amplitude A", Range::positive())
-      .real("frequency", 0.0, "Hz", "Frequency f (0: derive from gamma)", Range::non_negative())
-      .real("gamma", 0.0, "1", "Normalised acceleration A omega^2 / g (0: derive from frequency)",
-            Range::non_negative())
-      .real("g", 9.81, "m/s^2", "g used in Gamma = A omega^2 / g", Range::positive())
+      .optional_real("frequency", "Hz", "Frequency f", "from gamma", Range::positive())
+      .legacy_zero()
+      .optional_real("gamma", "1", "Normalised acceleration A omega^2 / g ([run] gravity)",
+                     "from frequency", Range::positive())
+      .legacy_zero()
+      .one_of({"frequency", "gamma"}, true)
       .real("start", 0.0, "s", "Time the shaking starts", Range::non_negative())
-      .real("duration", 0.0, "s", "How long it shakes (0: until the end of the run)",
-            Range::non_negative());
+      .optional_real("duration", "s", "How long it shakes", "until the end of the run",
+                     Range::positive())
+      .legacy_zero();
 }
 
-std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {
-  return std::make_unique<Sinusoid>(p);
+std::unique_ptr<Plugin> create(const Params& p, const PluginContext& ctx) {
+  return std::make_unique<Sinusoid>(p, ctx.gravity);
 }
 
 }  // namespace

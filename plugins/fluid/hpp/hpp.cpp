@@ -21,15 +21,10 @@ namespace {
 class Hpp final : public FluidModel {
  public:
   Hpp(const Params& p, const PluginContext& ctx)
-      : rho_f_(p.real("rho_f")), level_(p.real("level")), log_(ctx.log) {}
+      : rho_f_(p.real("rho_f")), level_setting_(p), log_(ctx.log) {}
 
   void setup(World& w, const PermeabilityLaw*) override {
-    if (level_ <= 0) {
-      level_ = -1e300;
-      for (std::size_t i = 0; i < w.size(); ++i)
-        if (w.kind[i] == GrainKind::Free) level_ = std::max(level_, w.y[i] + w.r[i]);
-      log_->info("fluid level set to the top of the highest grain: {:.4f} m", level_);
-    }
+    level_ = level_setting_.resolve(w, *log_);
     double base = 1e300;
     for (std::size_t i = 0; i < w.size(); ++i) base = std::min(base, w.y[i] - w.r[i]);
     if (level_ < base)
@@ -58,13 +53,14 @@ class Hpp final : public FluidModel {
   }
 
  private:
-  double rho_f_, level_;
+  double rho_f_;
+  LevelSetting level_setting_;
+  double level_ = 0;
   std::shared_ptr<spdlog::logger> log_;
 };
 
 void declare(OptionSet& o) {
-  o.real("rho_f", 1000.0, "kg/m^3", "Fluid density", Range::non_negative())
-      .real("level", 0.0, "m", "Fluid level; <= 0 puts it at the initial top of the grains");
+  declare_level(o);
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext& ctx) {

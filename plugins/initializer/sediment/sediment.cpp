@@ -3,7 +3,8 @@
 // shaken gently (0.53 s at Gamma = 0.042 in the paper) and relaxed.
 //
 // Stages, each run with the scenario's own solid and contact law:
-//   1. deposit   gravity reduced for buoyancy (g (1 - rho_f/rho_s)), friction scaled by
+//   1. deposit   gravity reduced for buoyancy (g (1 - rho_f/rho_s), rho_f the scenario's [fluid]
+//                rho_f, dry without a fluid), friction scaled by
 //                deposit_friction (1 = a plain deposit; lower gives denser beds, see
 //                docs/validation.md for why the paper packing keeps 1), global viscous damping
 //   2. settle    full friction, same damping, until the kinetic energy is small
@@ -30,7 +31,8 @@ struct Spot {
 
 class Sediment final : public Initializer {
  public:
-  Sediment(const Params& p, const PluginContext& ctx) : p_(p), log_(ctx.log) {
+  Sediment(const Params& p, const PluginContext& ctx)
+      : p_(p), log_(ctx.log), rho_f_(ctx.fluid_density) {
     const double L = p.real("width"), dmin = p.real("d_min"), dmax = p.real("d_max");
     p.require(dmax >= dmin, "d_max", "must be >= d_min");
     p.require(L >= 8 * dmax, "width", "must hold at least 8 of the largest grains");
@@ -77,7 +79,7 @@ class Sediment final : public Initializer {
   }
 
   void initialize(World& w, InitContext& ctx) override {
-    const double rho = p_.real("density"), rho_f = p_.real("fluid_density");
+    const double rho = p_.real("density"), rho_f = rho_f_;
     w.width = p_.real("width");
     for (const auto& s : wall_) w.add_grain(GrainKind::Wall, s.x, s.y, s.r, rho);
     for (const auto& s : free_) w.add_grain(GrainKind::Free, s.x, s.y, s.r, rho);
@@ -137,6 +139,7 @@ class Sediment final : public Initializer {
  private:
   Params p_;
   std::shared_ptr<spdlog::logger> log_;
+  double rho_f_;  // the scenario's [fluid] rho_f (0: dry): buoyancy while preparing
   std::vector<Spot> wall_, free_;
   LayerMeasure deposit_, settle_, final_;
 };
@@ -148,9 +151,6 @@ void declare(OptionSet& o) {
       .real("d_max", 0.012, "m", "Largest grain diameter", Range::positive())
       .real("density", 2640.0, "kg/m^3", "Grain density rho_s", Range::positive())
       .integer("seed", 12345, "Random seed for sizes and lattice jitter")
-      .real("fluid_density", 1000.0, "kg/m^3",
-            "Buoyancy during preparation as reduced gravity g (1 - rho_f / rho_s)",
-            Range::non_negative())
       .real("deposit_friction", 1.0, "1",
             "Friction scale while depositing (1: a plain deposit, the default; 0: frictionless, densest)",
             Range::between(0, 1))

@@ -26,17 +26,12 @@ class KozenyCarman final : public PermeabilityLaw {
  public:
   KozenyCarman(const Params& p, const PluginContext& ctx)
       : phi0_(p.real("phi0")), r_ref_(p.real("r_ref")), phi_max_(p.real("phi_max")) {
-    // alpha = 0 (its default) means "from kappa0". A resolved.ini writes every key, kappa0's
-    // default included, so only a kappa0 other than its default conflicts with alpha.
-    p.require(p.real("alpha") >= 0, "alpha", "must be > 0 (the Kozeny-Carman prefactor), or 0 for kappa0");
-    const bool alpha_given = p.real("alpha") > 0;
-    if (alpha_given) {
-      if (!p.is_default("kappa0") && p.real("kappa0") != kDefaultKappa0)
-        p.fail("alpha", "give alpha or kappa0, not both");
-      alpha_ = p.real("alpha");
+    // kappa0 or alpha (one of, checked by the declaration); neither: Table I's kappa0.
+    if (auto alpha = p.optional_real("alpha")) {
+      alpha_ = *alpha;
       kappa0_ = alpha_ * r_ref_ * r_ref_ * carman(phi0_);
     } else {
-      kappa0_ = p.real("kappa0");
+      kappa0_ = p.optional_real("kappa0").value_or(kDefaultKappa0);
       alpha_ = kappa0_ / (r_ref_ * r_ref_ * carman(phi0_));
     }
     p.require(phi_max_ > phi0_, "phi_max", "must exceed the reference porosity phi0");
@@ -64,9 +59,12 @@ class KozenyCarman final : public PermeabilityLaw {
 };
 
 void declare(OptionSet& o) {
-  o.real("kappa0", kDefaultKappa0, "m^2", "Permeability at phi0 and r_ref (alpha follows)",
-         Range::positive())
-      .real("alpha", 0.0, "1", "Prefactor alpha (give it instead of kappa0; 0: from kappa0)")
+  o.optional_real("kappa0", "m^2", "Permeability at phi0 and r_ref (alpha follows)",
+                  "6.1e-11 (Table I's highest), unless alpha is given", Range::positive())
+      .optional_real("alpha", "1", "Prefactor alpha (instead of kappa0; kappa0 follows)",
+                     "from kappa0", Range::positive())
+      .legacy_zero()
+      .one_of({"kappa0", "alpha"})
       .real("phi0", 0.434, "1", "Reference porosity of kappa0", Range::fraction_open())
       .real("r_ref", 0.005, "m", "Reference (mean) grain radius of kappa0", Range::positive())
       .real("phi_max", 0.8, "1", "Porosity cap near the free surface", Range::fraction_open());

@@ -1,12 +1,42 @@
 #include "liquefy/fluid_grid.hpp"
 
 #include <algorithm>
+#include <spdlog/spdlog.h>
+
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "liquefy/error.hpp"
 
 namespace liquefy {
+
+void declare_level(OptionSet& o) {
+  o.optional_real("level", "m", "Fluid level above the wall's centre line (absolute)",
+                  "at the initial top of the grains, or level_above_top above it")
+      .legacy_zero()
+      .optional_real("level_above_top", "m", "Fluid level above the initial top of the grains",
+                     "0: at the top (unless level is given)", Range::non_negative())
+      .one_of({"level", "level_above_top"});
+}
+
+LevelSetting::LevelSetting(const Params& p)
+    : absolute(p.optional_real("level")), above_top(p.optional_real("level_above_top").value_or(0.0)) {}
+
+double LevelSetting::resolve(const World& w, spdlog::logger& log) const {
+  if (absolute) return *absolute;
+  double top = -std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < w.size(); ++i)
+    if (w.kind[i] == GrainKind::Free) top = std::max(top, w.y[i] + w.r[i]);
+  if (!std::isfinite(top))
+    throw Error("[fluid] level: the scene has no free grains, so there is no top to put the level at: give level");
+  const double level = top + above_top;
+  if (above_top > 0)
+    log.info("fluid level set {:.4f} m above the top of the highest grain: {:.4f} m", above_top, level);
+  else
+    log.info("fluid level set to the top of the highest grain: {:.4f} m", level);
+  return level;
+}
 
 double immersed_volume(double y, double r, double level) {
   const double h = std::clamp(level - (y - r), 0.0, 2 * r);  // submerged height of the sphere

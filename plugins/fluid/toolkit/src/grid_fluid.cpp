@@ -13,12 +13,12 @@
 namespace liquefy {
 
 void GridFluid::declare_common(OptionSet& o) {
-  o.real("rho_f", 1000.0, "kg/m^3", "Fluid density", Range::non_negative())
-      .real("beta", 4.5e-10, "1/Pa", "Fluid compressibility", Range::positive())
+  declare_level(o);
+  o.real("beta", 4.5e-10, "1/Pa", "Fluid compressibility", Range::positive())
       .real("eta", 1e-3, "Pa s", "Fluid dynamic viscosity", Range::positive())
-      .real("level", 0.0, "m", "Fluid level; <= 0 puts it at the initial top of the grains")
-      .real("spacing", 0.0, "m", "Grid spacing; 0 = 2 mean grain diameters (the paper's)",
-            Range::non_negative())
+      .optional_real("spacing", "m", "Grid spacing", "2 mean grain diameters (the paper's)",
+                     Range::positive())
+      .legacy_zero()
       .boolean("allow_unstable", false,
                "Run past a stability limit that check would refuse (the coupling interval against "
                "the grains' Darcy relaxation time; dpp's explicit step): stability tests, to see "
@@ -30,8 +30,8 @@ void GridFluid::declare_common(OptionSet& o) {
 
 GridFluid::GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::string name)
     : beta_(p.real("beta")), eta_(p.real("eta")), log_(std::move(log)), params_(p),
-      name_(std::move(name)), rho_f_(p.real("rho_f")), level_(p.real("level")),
-      spacing_(p.real("spacing")), phi_c_(p.real("phi_c")) {
+      name_(std::move(name)), rho_f_(p.real("rho_f")), level_setting_(p),
+      spacing_(p.optional_real("spacing")), phi_c_(p.real("phi_c")) {
   allow_unstable_ = p.boolean("allow_unstable");
 }
 
@@ -57,29 +57,25 @@ std::string GridFluid::state_error() const {
 void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
   perm_ = permeability;
   if (!perm_) throw Error("[fluid] " + name_ + ": needs a [permeability] section");
-  double top = -1e300, base = 0, dsum = 0, dmax = 0;  // base: top of the glued wall grains
+  double base = 0, dsum = 0, dmax = 0;  // base: top of the glued wall grains
   std::size_t n = 0;
   for (std::size_t i = 0; i < w.size(); ++i) {
     if (w.kind[i] == GrainKind::Wall) base = std::max(base, w.y[i] + w.r[i]);
     if (w.kind[i] != GrainKind::Free) continue;
-    top = std::max(top, w.y[i] + w.r[i]);
     dsum += 2 * w.r[i];
     dmax = std::max(dmax, 2 * w.r[i]);
     ++n;
   }
   // A fluid column without free grains (verification: Terzaghi) needs its level and spacing.
-  if (n == 0 && (level_ <= 0 || spacing_ <= 0))
-    params_.fail(level_ <= 0 ? "level" : "spacing",
+  if (n == 0 && (!level_setting_.absolute || !spacing_))
+    params_.fail(!level_setting_.absolute ? "level" : "spacing",
                  "the scene has no free grains: give the fluid level and the grid spacing");
-  const double dmean = n ? dsum / static_cast<double>(n) : spacing_ / 2;
-  if (level_ <= 0) {
-    level_ = top;
-    log_->info("fluid level set to the top of the highest grain: {:.4f} m", level_);
-  }
+  const double dmean = n ? dsum / static_cast<double>(n) : *spacing_ / 2;
+  level_ = level_setting_.resolve(w, *log_);
   if (level_ <= base)
     params_.fail("level", "the fluid level lies below the grains' base (the top of the wall "
                           "grains, " + std::to_string(base) + " m)");
-  const double h = spacing_ > 0 ? spacing_ : 2 * dmean;
+  const double h = spacing_ ? *spacing_ : 2 * dmean;
   if (h < dmax)
     params_.fail("spacing", "grid spacing " + std::to_string(h) + " m is smaller than a grain (" +
                                 "largest diameter " + std::to_string(dmax) + " m)");
@@ -115,7 +111,7 @@ GridFluid::CheckState GridFluid::check_state(const FluidCheckInput& in) const {
                                     : in.permeability->kappa0())
                              : 0.0;
   c.D = c.kappa0 / (beta_ * eta_ * c.phi0);
-  c.dx = spacing_ > 0 ? spacing_ : 4 * in.r_mean;
+  c.dx = spacing_ ? *spacing_ : 4 * in.r_mean;
   c.dtc = in.dt * static_cast<double>(in.every);
   return c;
 }

@@ -14,14 +14,33 @@
 // Grid -> grain: grad P' and phi interpolated back with the same weights; the force on grain i
 // is -grad P' V_i / (1 - phi)  (Eq. 17).
 #include <cstddef>
+#include <optional>
 #include <vector>
 
+#include "liquefy/options.hpp"
 #include "liquefy/world.hpp"
+
+namespace spdlog {
+class logger;
+}
 
 namespace liquefy {
 
 // Volume of a sphere (centre height y, radius r) below the fluid level [m^3].
 double immersed_volume(double y, double r, double level);
+
+// The fluid level as every fluid model takes it: `level` (absolute, above the wall's centre line
+// y = 0) or `level_above_top` (above the initial top of the highest free grain), at most one;
+// neither: at that top.
+void declare_level(OptionSet& o);
+struct LevelSetting {
+  std::optional<double> absolute;
+  double above_top = 0;
+  explicit LevelSetting(const Params& p);
+  // The level for this world [m]; `top` is the highest free grain's top (no free grains: the
+  // absolute level is needed). Logs how it was set.
+  double resolve(const World& w, spdlog::logger& log) const;
+};
 
 class FluidGrid {
  public:

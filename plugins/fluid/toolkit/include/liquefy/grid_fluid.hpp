@@ -20,7 +20,8 @@ namespace liquefy {
 
 class GridFluid : public FluidModel, public FluidFields {
  public:
-  // Declares rho_f, beta, eta, level, spacing, phi_c.
+  // Declares level / level_above_top, beta, eta, spacing, phi_c ([fluid] rho_f is the
+  // framework's: one fluid density for every plugin that needs it).
   static void declare_common(OptionSet& o);
   GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::string name);
   ~GridFluid() override;
@@ -68,7 +69,11 @@ class GridFluid : public FluidModel, public FluidFields {
 
  private:
   std::string name_;
-  double rho_f_, level_, spacing_, phi_c_;
+  double rho_f_;
+  LevelSetting level_setting_;
+  double level_ = 0;
+  std::optional<double> spacing_;
+  double phi_c_;
   const PermeabilityLaw* perm_ = nullptr;
   std::vector<double> kappa_, div_, gx_, gy_, buoy_;
   // The check's dimensionless numbers, kept for summary.json (check runs before every run)

@@ -1,0 +1,203 @@
+// Preflight: the derived figures (time step, stability limits, run length, the fluid's
+// numbers) and every check that can run before the run folder exists; `liquefy check` prints
+// the report.
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "liquefy/error.hpp"
+#include "simulation_impl.hpp"
+
+namespace liquefy {
+
+// Throughput assumed by `liquefy check` for its wall-time estimate: the single-thread figure
+// measured by bench/dem-throughput on the paper layer (4.27e7, docs/performance.md), rounded
+// down; fluid coupling adds ~20-30 % (docs/validation.md).
+static constexpr double kAssumedParticleStepsPerSecond = 4.0e7;
+
+void preflight(Simulation::Impl& I, CheckFigures& F) {
+  const ResolvedScenario& s = I.scenario;
+  // Derived figures and the cross-field rule on the time step, before anything is allocated.
+  GrainEstimate est = I.init->estimate();
+  F.free_grains = est.free;
+  F.wall_grains = est.wall;
+  F.dt_auto = !I.run.has("dt");
+  if (est.free == 0) {
+    // No free grain, no collision (a fluid column for verification): the step is the user's.
+    if (F.dt_auto)
+      I.run.fail("dt", "the scene has no free grains, so no collision time sets the step: give [run] dt");
+    F.dt = I.run.real("dt");
+  } else {
+    F.r_min = est.r_min;
+    F.r_max = est.r_max;
+    F.m_min = sphere_volume(est.r_min) * est.density;
+    // The shortest collision: two of the smallest free grains (a wall counts as infinite mass,
+    // which lengthens the contact).
+    F.collision_time = I.law->collision_time(0.5 * F.m_min, 0.5 * F.r_min);
+    if (!(std::isfinite(F.collision_time) && F.collision_time > 0)) {
+      std::ostringstream m;
+      m << "[contact] " << s.find("contact")->plugin->manifest->name
+        << ": no finite collision time for the two smallest grains (m_eff = " << 0.5 * F.m_min
+        << " kg, r_eff = " << 0.5 * F.r_min << " m): the contact is overdamped (lower its damping) "
+        << "or has no stiffness, and no stable time step follows from it";
+      throw Error(m.str());
+    }
+    F.dt = F.dt_auto ? I.run.real("dt_factor") * I.law->stiffness_time(F.m_min, F.r_min)
+                     : I.run.real("dt");
+    F.dt_ratio = F.dt / F.collision_time;
+    const double m_eff = 0.5 * F.m_min, r_eff = 0.5 * F.r_min;
+    const double w = 1.0 / I.law->stiffness_time(m_eff, r_eff), c = I.law->damping_rate(m_eff, r_eff);
+    F.dt_stable_pair = I.solid->stable_step(w, c);
+    F.dt_stable_chain = I.solid->stable_step(std::sqrt(2.0) * w, 2.0 * c);
+    if (!(F.dt < F.dt_stable_chain) && !I.run.boolean("allow_unstable")) {
+      std::ostringstream m;
+      m << "time step past the integrator's stability limit: dt = " << F.dt << " s against "
+        << F.dt_stable_chain << " s for a chain of the smallest grains (" << F.dt_stable_pair
+        << " s for a pair; a bed blows up in between: docs/speed-accuracy.md); "
+        << "[run] allow_unstable = true runs it anyway, to see the failure";
+      I.run.fail(F.dt_auto ? "dt_factor" : "dt", m.str());
+    }
+  }
+  if (est.free > 0 && !(F.dt_ratio <= I.run.real("max_dt_ratio"))) {
+    std::ostringstream m;
+    m << "time step above the stable limit: dt = " << F.dt << " s is " << F.dt_ratio
+      << " of the smallest collision time " << F.collision_time << " s (at most "
+      << I.run.real("max_dt_ratio") << " allowed by [run] max_dt_ratio)";
+    I.run.fail(F.dt_auto ? "dt_factor" : "dt", m.str());
+  }
+  if (I.driver) F.drive = I.driver->info();
+  if (F.drive.omega > 0) {
+    F.frequency = F.drive.omega / (2 * M_PI);
+    F.period = 1.0 / F.frequency;
+  }
+  F.duration = I.run.real("duration");
+  // A step count that no run could reach (or that overflows): a duration or a step far off.
+  if (!(F.duration / F.dt <= 1e12)) {
+    std::ostringstream m;
+    m << "duration " << F.duration << " s at dt = " << F.dt << " s is " << F.duration / F.dt
+      << " steps, more than 1e12 (years of wall time)" << (F.dt_auto ? "; the automatic dt follows [contact] from the stiffness" : "");
+    I.run.fail("duration", m.str());
+  }
+  F.steps = static_cast<long long>(std::ceil(F.duration / F.dt - 1e-9));
+  F.estimated_rate = kAssumedParticleStepsPerSecond;
+  if (I.fluid) {
+    const Params& fp = s.find("fluid")->params;
+    if (auto ci = fp.optional_real("coupling_interval")) {
+      const double n = std::round(*ci / F.dt);
+      if (n < 1) {
+        std::ostringstream m;
+        m << "shorter than one solid step (dt = " << F.dt << " s)";
+        fp.fail("coupling_interval", m.str());
+      }
+      I.fluid_every = static_cast<long long>(n);
+    }
+    FluidCheckInput in;
+    in.height = est.height;
+    in.porosity = est.porosity;
+    in.r_mean = est.r_mean;
+    in.rho_s = est.density;
+    in.gravity = I.run.real("gravity");
+    in.dt = F.dt;
+    in.every = I.fluid_every;
+    in.period = F.drive.omega > 0 ? 2 * M_PI / F.drive.omega : 0.0;
+    in.permeability = I.permeability.get();
+    I.fluid_report = I.fluid->check_report(in);
+  }
+  F.estimated_wall_s = static_cast<double>(F.steps) * static_cast<double>(F.free_grains) /
+                       F.estimated_rate;
+  I.dt = F.dt;
+
+  // Diagnostics: the framework's schedule against the time step, then their own checks.
+  DiagnosticCheck dc;
+  dc.fluid = static_cast<bool>(I.fluid);
+  dc.fluid_grid = I.fluid && I.fluid->has_grid();
+  dc.layer_depth = I.fluid && I.fluid->level() > 0 ? I.fluid->level() : est.height;
+  dc.dt = F.dt;
+  dc.duration = F.duration;
+  dc.period = F.period;
+  std::vector<std::string> errors;  // every diagnostic's error in one pass
+  for (auto& d : I.diags.entries) try {
+    if (d.every == 0 && d.interval < F.dt) {
+      std::ostringstream m;
+      m << "output interval " << d.interval << " s is shorter than the time step " << F.dt
+        << " s (give an interval >= dt, or every = N steps)";
+      d.params->fail("interval", m.str());
+    }
+    dc.interval = d.every > 0 ? static_cast<double>(d.every) * F.dt : d.interval;
+    try {
+      d.obj->check(dc);
+    } catch (const Unavailable& e) {
+      if (d.params->string("unavailable") == "fail")
+        throw Error(s.file.string() + ": " + e.what() + " (set [diagnostic." + d.name +
+                    "] unavailable = skip, or plugin = none)");
+      I.skipped.push_back(e.what());
+      d.obj.reset();
+    }
+  } catch (const Error& e) {
+    errors.push_back(e.what());
+  }
+  if (errors.size() == 1) throw Error(errors.front());
+  if (errors.size() > 1) {
+    std::string all = std::to_string(errors.size()) + " errors in the diagnostics:";
+    for (const auto& e : errors) all += "\n  " + e;
+    throw Error(all);
+  }
+  auto& E = I.diags.entries;
+  E.erase(std::remove_if(E.begin(), E.end(), [](const DiagnosticSchedule::Entry& d) { return !d.obj; }),
+          E.end());
+  if (s.find("permeability") && I.fluid && !I.fluid->needs_permeability())
+    I.notes.push_back("[permeability] " + std::string(s.find("permeability")->plugin->manifest->name) +
+                     " is not used: the fluid model " + s.find("fluid")->plugin->manifest->name +
+                     " has no Darcy flow");
+  if (s.find("permeability") && !I.fluid)
+    I.notes.push_back("[permeability] is not used: the scenario has no [fluid]");
+}
+
+std::string check_report(const Simulation::Impl& I, const CheckFigures& F) {
+  const auto& s = I.scenario;
+  std::ostringstream o;
+  o.precision(4);
+  o << "scenario        " << s.file.string() << "\n";
+  for (const auto& sec : s.sections)
+    if (sec.plugin)
+      o << "  [" << sec.name << "] " << sec.plugin->manifest->name << "  ("
+        << sec.plugin->library.filename().string() << ")\n";
+  o << "grains          " << F.free_grains << " free + " << F.wall_grains << " wall, radius "
+    << F.r_min << " .. " << F.r_max << " m, m_min = " << F.m_min << " kg\n";
+  o << "collision time  " << F.collision_time << " s (two smallest grains)\n";
+  o << "time step       " << F.dt << " s" << (F.dt_auto ? " (automatic)" : "") << ", dt/t_c = "
+    << F.dt_ratio << "\n";
+  if (F.free_grains > 0 && std::isfinite(F.dt_stable_chain))
+    o << "stability       dt is " << F.dt / F.dt_stable_chain << " of the integrator's limit for a chain of the "
+      << "smallest grains (" << F.dt_stable_chain << " s; a pair: " << F.dt_stable_pair << " s)\n";
+  if (F.drive.omega > 0)
+    o << "shaking         Gamma = " << F.drive.gamma << ", f = " << F.frequency
+      << " Hz, T = " << F.period << " s, A = " << F.drive.amplitude << " m\n";
+  else
+    o << "shaking         none\n";
+  o << "run length      " << F.duration << " s = " << F.steps << " steps";
+  if (F.period > 0) o << " = " << F.duration / F.period << " periods";
+  o << "\n";
+  if (I.fluid)
+    o << "fluid coupling  every " << I.fluid_every << " solid steps = "
+      << static_cast<double>(I.fluid_every) * F.dt << " s\n";
+  o << "estimated wall  " << format_hms(F.estimated_wall_s) << " on one thread (at "
+    << F.estimated_rate << " particle-steps/s, excluding initialisation)\n";
+  if (!I.fluid_report.empty()) o << I.fluid_report;
+  for (const auto& d : s.disabled) o << "disabled        [" << d << "] by plugin = none\n";
+  for (const auto& d : s.dropped) o << "dropped key     " << d << "\n";
+  for (const auto& d : I.skipped) o << "skipped         " << d << "\n";
+  for (const auto& d : I.notes) o << "note            " << d << "\n";
+  for (const auto& d : s.warnings) o << "warning         " << d << "\n";
+  if (!s.preset.file.empty()) {
+    o << "preset          " << s.preset.file.string() << ": " << s.preset.title << "\n";
+    if (!s.preset.speedup.empty()) o << "  speed-up      " << s.preset.speedup << "\n";
+    if (!s.preset.measured.empty()) o << "  measured      " << s.preset.measured << "\n";
+    for (const auto& a : s.preset.applied) o << "  sets          " << a << "\n";
+    for (const auto& w : s.preset.warnings) o << "  warning       " << w << "\n";
+  }
+  o << "status          valid\n";
+  return o.str();
+}
+
+}  // namespace liquefy

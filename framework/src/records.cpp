@@ -1,0 +1,150 @@
+// Run records: the run folder (one writer, --force, resolved.ini, the log) and summary.json's
+// records of what ran — scenario, composition, build and plugin libraries with their digests,
+// the time step — and of how it went: status, grains, performance.
+#include <spdlog/sinks/stdout_color_sinks.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "liquefy/error.hpp"
+#include "liquefy/file_lock.hpp"
+#include "liquefy/version.hpp"
+#include "sha256.hpp"
+#include "simulation_impl.hpp"
+
+namespace fs = std::filesystem;
+
+namespace liquefy {
+
+void record_setup(const Simulation::Impl& I, const CheckFigures& F, Summary& summary) {
+  auto& log = *I.log;
+  summary.set("scenario", I.scenario.file.string());
+  summary.set("title", I.run.string("title"));
+  if (!I.scenario.preset.file.empty()) {
+    summary.set("preset.file", I.scenario.preset.file.string());
+    summary.set("preset.title", I.scenario.preset.title);
+    summary.set("preset.outside_measured_region", static_cast<long long>(I.scenario.preset.warnings.size()));
+    for (const auto& msg : I.scenario.preset.warnings) log.warn("{}", msg);
+  }
+  for (const auto& d : I.skipped) log.warn("skipped {}", d);
+  for (const auto& d : I.notes) log.warn("{}", d);
+  for (const auto& d : I.scenario.warnings) log.warn("{}", d);
+  for (const auto& d : I.scenario.dropped) log.info("dropped key {}", d);
+  auto joined = [](const std::vector<std::string>& v) {
+    std::string out;
+    for (const auto& x : v) out += (out.empty() ? "" : "; ") + x;
+    return out;
+  };
+  if (!I.skipped.empty()) summary.set("composition.skipped", joined(I.skipped));
+  if (!I.scenario.disabled.empty()) summary.set("composition.disabled", joined(I.scenario.disabled));
+  if (!I.scenario.dropped.empty()) summary.set("composition.dropped_keys", joined(I.scenario.dropped));
+  summary.set("liquefy.version", std::string(version()));
+  summary.set("liquefy.commit", std::string(commit()));
+  summary.set("liquefy.plugin_abi", static_cast<long long>(kAbiVersion));
+  for (const auto& sec : I.scenario.sections)
+    if (sec.plugin) {
+      summary.set("plugins." + sec.name, std::string(sec.plugin->manifest->name));
+      // Which library served the role, and its digest: a run is reproduced from its folder.
+      const auto lib = std::filesystem::absolute(sec.plugin->library);
+      summary.set("libraries." + sec.name + ".path", lib.string());
+      summary.set("libraries." + sec.name + ".sha256", sha256_file(lib));
+    }
+  summary.set("time_step_s", F.dt);
+  summary.set("collision_time_s", F.collision_time);
+  summary.set("dt_over_collision_time", F.dt_ratio);
+  if (F.free_grains > 0 && std::isfinite(F.dt_stable_chain)) {
+    summary.set("stability.dt_chain_s", F.dt_stable_chain);
+    summary.set("stability.dt_pair_s", F.dt_stable_pair);
+    summary.set("stability.dt_over_chain", F.dt / F.dt_stable_chain);
+  }
+
+}
+
+void record_end(const Simulation::Impl& I, const CheckFigures& F, const RunTimes& t,
+                const std::string& status, Summary& summary) {
+  const World& w = I.world;
+  if (I.fluid) I.fluid->summarize(summary);
+  if (F.drive.omega > 0) {
+    summary.set("drive.gamma", F.drive.gamma);
+    summary.set("drive.amplitude_m", F.drive.amplitude);
+    summary.set("drive.frequency_hz", F.frequency);
+    summary.set("drive.period_s", F.period);
+  }
+  summary.set("status", status);
+  summary.set("grains.free", static_cast<long long>(w.count(GrainKind::Free)));
+  summary.set("grains.wall", static_cast<long long>(w.count(GrainKind::Wall)));
+  summary.set("run.simulated_s", w.time);
+  summary.set("run.steps", static_cast<long long>(w.step));
+  summary.set("performance.init_wall_s", t.init_wall);
+  summary.set("performance.run_wall_s", t.run_wall);
+  summary.set("performance.particle_steps_per_s",
+              t.run_wall > 0 ? static_cast<double>(w.count(GrainKind::Free)) * static_cast<double>(w.step) / t.run_wall : 0.0);
+  const double tn = t.after.time_neighbours - t.before.time_neighbours, tf = t.after.time_forces - t.before.time_forces,
+               ti = t.after.time_integrate - t.before.time_integrate;
+  summary.set("performance.solid_neighbours_s", tn);
+  summary.set("performance.solid_forces_s", tf);
+  summary.set("performance.solid_integrate_s", ti);
+  summary.set("performance.fluid_s", t.fluid);
+  summary.set("performance.diagnostics_s", t.diagnostics);
+  summary.set("performance.other_s", t.run_wall - tn - tf - ti - t.fluid - t.diagnostics);  // driver, loop, progress
+  summary.set("performance.neighbour_rebuilds", static_cast<long long>(t.after.rebuilds - t.before.rebuilds));
+  summary.set("performance.contacts_at_end", static_cast<long long>(t.after.contacts));
+  summary.set("performance.list_pairs_at_end", static_cast<long long>(t.after.pairs));
+}
+
+Summary run_scenario(const RunRequest& req, const PluginRegistry& registry) {
+  RawScenario raw = load_scenario(req.scenario);
+  apply_overrides(raw, req.sets);
+  ResolvedScenario resolved = resolve_scenario(raw, registry);
+  fs::path out = req.out.empty() ? fs::path("runs") / req.scenario.stem() : req.out;
+  return run_resolved(resolved, registry, out, req.force, req.quiet);
+}
+
+Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& registry,
+                     const fs::path& out, bool force, bool quiet) {
+  auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
+  auto log = std::make_shared<spdlog::logger>("liquefy", console);
+  if (quiet) console->set_level(spdlog::level::warn);  // the console only: log.txt keeps everything
+  Simulation sim(resolved, registry, log);  // validates everything before the folder exists
+
+  // One run per folder: a second run, even with --force, never replaces or mixes into a folder
+  // that a running run holds (flock on RUN/.run.lock, released when that process ends).
+  auto lock_folder = [&] {
+    FileLock lock(out / ".run.lock", true);
+    if (!lock.ok())
+      throw Error("run folder " + out.string() + " is in use by a running run; wait for it or use --out DIR");
+    return lock;
+  };
+  if (fs::exists(out)) {
+    if (!force)
+      throw Error("run folder " + out.string() +
+                  " exists; pass --force to replace it or --out DIR to write elsewhere");
+    if (fs::is_directory(out)) lock_folder();  // refuses a folder a running run holds
+    std::error_code rec;
+    fs::remove_all(out, rec);
+    if (rec) throw Error("cannot replace the run folder " + out.string() + ": " + rec.message());
+  }
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec)
+    throw Error("cannot create the run folder " + out.string() + ": " + ec.message() +
+                " (choose another with --out DIR)");
+  const FileLock held = lock_folder();
+  {
+    std::ofstream ini(out / "resolved.ini");
+    ini << resolved.to_ini();
+    ini.flush();
+    if (!ini)
+      throw Error("cannot write to the run folder " + out.string() +
+                  " (permission denied or disk full; choose another with --out DIR)");
+  }
+  sim.log_to(out / "log.txt");
+  log->info("run folder {}", out.string());
+  std::istringstream rep(sim.check_report());
+  for (std::string line; std::getline(rep, line);) log->info("{}", line);
+  return sim.run(out);
+}
+
+
+}  // namespace liquefy

@@ -1,0 +1,64 @@
+// The diagnostics' schedule and life cycle within a run (as OpenFOAM's function objects):
+// start, execute at the framework's interval, write with the progress lines, end.
+#include <functional>
+
+#include "simulation_impl.hpp"
+
+namespace liquefy {
+
+void DiagnosticSchedule::start(World& w, const SolidModel& solid, const FluidModel* fluid,
+                               const DriveInfo& drive, double dt, double duration,
+                               const std::filesystem::path& run_dir) {
+  for (auto& d : entries) {
+    d.ctx.reset(new DiagnosticContext{w, solid, fluid, drive, dt, duration, run_dir, d.name});
+    d.series = TimeSeries(run_dir / (d.name + ".csv"));
+    d.obj->start(*d.ctx, d.series);
+  }
+  for (auto& d : entries) {
+    d.obj->execute(*d.ctx, d.series);
+    d.next = d.interval;
+  }
+}
+
+void DiagnosticSchedule::execute_due(const World& w, double dt) {
+  for (auto& d : entries) {
+    const bool due = d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * dt;
+    if (!due) continue;
+    const auto t0 = Clock::now();
+    d.obj->execute(*d.ctx, d.series);
+    seconds_ += std::chrono::duration<double>(Clock::now() - t0).count();
+    if (d.every == 0)
+      while (d.next <= w.time + 0.5 * dt) d.next += d.interval;
+  }
+}
+
+void DiagnosticSchedule::flush(spdlog::logger& log) {
+  for (auto& d : entries) {
+    d.series.flush();  // a failing CSV stops the run (outputs up to then kept)
+    try {
+      d.obj->write(*d.ctx);
+    } catch (const std::exception& e) {  // retried at the end; the run goes on
+      log.warn("[diagnostic.{}] write failed: {}", d.name, e.what());
+    }
+  }
+}
+
+void DiagnosticSchedule::finish(Summary& summary, std::string& status, spdlog::logger& log) {
+  // A failing diagnostic must not lose the others' outputs, nor its own summary keys.
+  auto guarded = [&](const std::string& name, const char* what, const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const std::exception& e) {
+      log.error("[diagnostic.{}] {} failed: {}", name, what, e.what());
+      if (status == "completed") status = "diagnostic " + name + " " + what + " failed: " + e.what();
+    }
+  };
+  for (auto& d : entries) {
+    if (!d.ctx) continue;
+    guarded(d.name, "write", [&] { d.obj->write(*d.ctx); });
+    guarded(d.name, "end", [&] { d.obj->end(*d.ctx, summary); });
+    guarded(d.name, "csv", [&] { d.series.flush(); });
+  }
+}
+
+}  // namespace liquefy
