@@ -104,3 +104,9 @@ set_tests_properties(sdk_out_of_tree PROPERTIES LABELS sdk)
 # The plugin guide's code blocks are regions of examples/out-of-tree-plugin (built by sdk_out_of_tree).
 add_test(NAME docs_snippets
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-doc-snippets.py ${PROJECT_SOURCE_DIR} docs/plugin-guide.md)
+
+# Every command the README and docs show, run short (or validated), so the docs follow the CLI.
+add_test(NAME docs_commands
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-doc-commands.py ${PROJECT_SOURCE_DIR}
+          $<TARGET_FILE:liquefy> ${PROJECT_BINARY_DIR}/doc-commands
+          README.md docs/user-guide.md docs/plugin-guide.md docs/validation.md docs/performance.md docs/speed-accuracy.md)

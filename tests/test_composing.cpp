@@ -72,3 +72,54 @@ TEST_CASE("liquefy --version, and summary.json records version, commit and each 
   CHECK(summary.find("\"sha256\"") != std::string::npos);
   CHECK(summary.find("liquefy-dpp.so") != std::string::npos);
 }
+
+TEST_CASE("the coupling interval in seconds: rounded to whole steps, one of every", "[composing]") {
+  // drained: the swap drops demo.ini's every = 10, so the interval may be given in seconds
+  auto r = cli("check " + demo + " --set fluid.plugin=drained --set fluid.coupling_interval=2.663e-6");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK(r.out.find("fluid coupling  every 10 solid steps = 2.663e-06 s") != std::string::npos);
+  auto both = cli("check " + demo + " --set fluid.coupling_interval=1e-5");  // demo.ini sets every
+  CHECK(both.status == 1);
+  CHECK(both.out.find("give every or coupling_interval, not both") != std::string::npos);
+  auto tiny = cli("check " + demo + " --set fluid.plugin=drained --set fluid.coupling_interval=1e-9");
+  INFO(tiny.out);
+  CHECK(tiny.status == 1);
+  CHECK(tiny.out.find("[fluid] coupling_interval = 1e-09: shorter than one solid step") != std::string::npos);
+}
+
+TEST_CASE("the fluid level above the grains' top, or absolute, not both", "[composing]") {
+  const std::string dir = temp_dir("level");
+  auto r = cli("run " + demo + " --set fluid.plugin=hpp --set fluid.level_above_top=0.01 --set run.duration=0.0005 "
+               "--set diagnostic.snapshots.plugin=none --out " + dir + "/a --quiet");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  auto base = cli("run " + demo + " --set fluid.plugin=hpp --set run.duration=0.0005 "
+                  "--set diagnostic.snapshots.plugin=none --out " + dir + "/b --quiet");
+  REQUIRE(base.status == 0);
+  auto level = [&](const std::string& run) {
+    const std::string s = slurp(dir + "/" + run + "/summary.json");
+    const auto k = s.find("\"level_m\"");
+    REQUIRE(k != std::string::npos);
+    return std::stod(s.substr(s.find(':', k) + 1));
+  };
+  CHECK(level("a") == Approx(level("b") + 0.01).epsilon(1e-9));
+  auto both = cli("check " + demo + " --set fluid.level=0.3 --set fluid.level_above_top=0.01");
+  CHECK(both.status == 1);
+  CHECK(both.out.find("give level or level_above_top, not both") != std::string::npos);
+}
+
+TEST_CASE("a run folder written by liquefy 0.1 still checks: legacy zeros and retired keys are "
+          "deprecation warnings",
+          "[composing]") {
+  const std::string dir = temp_dir("legacy");
+  write_file(dir + "/resolved.ini", slurp(data("run-small/resolved.ini")));
+  write_file(dir + "/small-packing.txt", slurp(data("small-packing.txt")));
+  auto r = cli("check " + dir + "/resolved.ini");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK(r.out.find("[run] dt = 0 is read as unset (automatic") != std::string::npos);
+  CHECK(r.out.find("[driver] g = 9.81 is ignored: the key was retired ([run] gravity") != std::string::npos);
+  CHECK(r.out.find("[permeability] alpha = 0 is read as unset") != std::string::npos);
+  CHECK(r.out.find("status          valid") != std::string::npos);
+}

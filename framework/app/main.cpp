@@ -72,6 +72,7 @@ static void describe(const std::string& title, const std::string& description,
   std::size_t w = 8;
   for (const auto& s : opts.specs()) w = std::max(w, s.name.size());
   for (const auto& s : opts.specs()) {
+    if (s.retired) continue;
     std::string def = s.type == OptionType::String && s.default_value.empty() ? "\"\""
                                                                              : s.default_value;
     std::cout << "  " << s.name << std::string(w - s.name.size() + 2, ' ') << "= " << def;

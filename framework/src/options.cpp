@@ -110,6 +110,12 @@ OptionSet& OptionSet::legacy_zero() {
   return *this;
 }
 
+OptionSet& OptionSet::retired(std::string name, std::string instead) {
+  OptionSpec s = spec_of(std::move(name), OptionType::String, "", "", std::move(instead), {}, {});
+  s.retired = true;
+  return add(std::move(s));
+}
+
 OptionSet& OptionSet::one_of(std::vector<std::string> names, bool required) {
   for (const auto& n : names)
     if (!find(n)) throw Error("one_of: option '" + n + "' is not declared (declare the members first)");

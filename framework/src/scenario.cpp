@@ -265,6 +265,12 @@ Params parse_section(const std::string& section, const OptionSet& options,
     const bool given = it != values.end();
     const std::string text = given ? it->second.text : spec.default_value;
     Origin origin = given ? it->second.origin : Origin{"default", 0};
+    if (spec.retired) {
+      if (given)
+        notes.push_back(origin.describe() + ": [" + section + "] " + spec.name + " = " + text +
+                        " is ignored: the key was retired (" + spec.help + ")");
+      continue;
+    }
     if (spec.optional) {
       origins[spec.name] = origin;
       if (text == "auto") continue;  // unset
@@ -378,6 +384,7 @@ std::string ResolvedScenario::to_ini() const {
     if (s.plugin) o << "plugin = " << s.plugin->manifest->name << "\n";
     const OptionSet& opts = s.plugin ? s.plugin->options : run_options();
     for (const auto& spec : opts.specs()) {
+      if (spec.retired) continue;
       if (spec.optional && !s.params.has(spec.name)) {
         o << spec.name << " = auto    # " << (spec.unit.empty() ? "" : "[" + spec.unit + "] ")
           << "unset: " << spec.unset << "\n";

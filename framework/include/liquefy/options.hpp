@@ -43,6 +43,9 @@ struct OptionSpec {
   std::string unset;
   // Scenarios of liquefy <= 0.1 wrote 0 for "unset": read as unset, with a deprecation note.
   bool legacy_zero_unset = false;
+  // A key that no longer exists (its quantity moved): given, it is ignored with a note saying
+  // what is used instead, so that old scenarios and run folders still run. Not described.
+  bool retired = false;
 };
 
 // Options of which at most one (or exactly one, when `required`) may be given.
@@ -70,6 +73,8 @@ class OptionSet {
   // Marks the last declared optional value: a 0 given for it (liquefy <= 0.1's "unset") is read
   // as unset with a deprecation note, so old scenarios and run folders still run.
   OptionSet& legacy_zero();
+  // A retired key: `instead` says what is used now ("[run] gravity is the g of every plugin").
+  OptionSet& retired(std::string name, std::string instead);
   OptionSet& add(OptionSpec spec);
 
   const std::vector<OptionSpec>& specs() const { return specs_; }

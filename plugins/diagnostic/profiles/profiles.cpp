@@ -36,7 +36,7 @@ class Profiles final : public Diagnostic {
         << " s: each window would hold one sample (set window = 0 for instantaneous profiles)";
       params_.fail("window", m.str());
     }
-    if (c.fluid_grid && !params_.is_default("spacing"))
+    if (c.fluid_grid && spacing_)
       params_.fail("spacing", "the fluid model has a grid and the profiles use its rows; spacing "
                               "applies only without one (remove the key)");
   }

@@ -62,7 +62,8 @@ void declare(OptionSet& o) {
       .real("start", 0.0, "s", "Time the shaking starts", Range::non_negative())
       .optional_real("duration", "s", "How long it shakes", "until the end of the run",
                      Range::positive())
-      .legacy_zero();
+      .legacy_zero()
+      .retired("g", "[run] gravity is the g of every plugin");
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext& ctx) {

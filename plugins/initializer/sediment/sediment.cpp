@@ -151,6 +151,7 @@ void declare(OptionSet& o) {
       .real("d_max", 0.012, "m", "Largest grain diameter", Range::positive())
       .real("density", 2640.0, "kg/m^3", "Grain density rho_s", Range::positive())
       .integer("seed", 12345, "Random seed for sizes and lattice jitter")
+      .retired("fluid_density", "the scenario's [fluid] rho_f sets the buoyancy while preparing")
       .real("deposit_friction", 1.0, "1",
             "Friction scale while depositing (1: a plain deposit, the default; 0: frictionless, densest)",
             Range::between(0, 1))
