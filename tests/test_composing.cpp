@@ -123,3 +123,24 @@ TEST_CASE("a run folder written by liquefy 0.1 still checks: legacy zeros and re
   CHECK(r.out.find("[permeability] alpha = 0 is read as unset") != std::string::npos);
   CHECK(r.out.find("status          valid") != std::string::npos);
 }
+
+TEST_CASE("a run folder with a coupling interval in seconds re-runs from its resolved.ini",
+          "[composing]") {
+  const std::string dir = temp_dir("rerun");
+  auto r = cli("run " + demo + " --set fluid.plugin=drained --set fluid.coupling_interval=2.663e-6 "
+               "--set run.duration=0.0003 --set diagnostic.snapshots.plugin=none --out " + dir + "/a --quiet");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  auto again = cli("check " + dir + "/a/resolved.ini");
+  INFO(again.out);
+  CHECK(again.status == 0);
+  CHECK(again.out.find("fluid coupling  every 10 solid steps") != std::string::npos);
+}
+
+TEST_CASE("a retired key at another value than its replacement is refused", "[composing]") {
+  auto r = cli("check " + demo + " --set driver.g=9.7");
+  CHECK(r.status == 1);
+  CHECK(r.out.find("[driver] g = 9.7: retired: [run] gravity") != std::string::npos);
+  auto same = cli("check " + demo + " --set driver.g=9.81");
+  CHECK(same.status == 0);
+}

@@ -165,15 +165,15 @@ int main(int argc, char** argv) {
         options[a.substr(0, eq)] = a.substr(eq + 1);
       }
       const PluginEntry& e = registry.find(name);
+      if (e.manifest->role != Role::Contact && e.manifest->role != Role::Permeability)
+        throw Error("verify " + name + ": a " + std::string(to_string(e.manifest->role)) +
+                    " plugin; verify checks contact and permeability laws");
       std::vector<LawCheck> checks;
       auto obj = registry.make(name, options, "verify.ini");
       if (e.manifest->role == Role::Contact)
         checks = check_contact_law(*plugin_cast<ContactLaw>(std::move(obj), name));
       else if (e.manifest->role == Role::Permeability)
         checks = check_permeability_law(*plugin_cast<PermeabilityLaw>(std::move(obj), name));
-      else
-        throw Error("verify " + name + ": a " + std::string(to_string(e.manifest->role)) +
-                    " plugin; verify checks contact and permeability laws");
       int failures = 0;
       std::cout << name << " (" << e.library.string() << ")\n";
       for (const auto& c : checks) {

@@ -131,7 +131,8 @@ const OptionSpec* OptionSet::find(const std::string& name) const {
 
 std::vector<std::string> OptionSet::names() const {
   std::vector<std::string> n;
-  for (const auto& s : specs_) n.push_back(s.name);
+  for (const auto& s : specs_)
+    if (!s.retired) n.push_back(s.name);
   return n;
 }
 
@@ -275,7 +276,7 @@ std::string format_value(const Value& v) {
 
 void Params::fail(const std::string& key, const std::string& why) const {
   std::string where = origin(key).describe();
-  std::string val = has(key) ? format_value(values_.at(key)) : "";
+  std::string val = has(key) ? format_value(values_.at(key)) : "auto";
   throw Error(where + ": [" + section_ + "] " + key + " = " + val + ": " + why);
 }
 

@@ -211,13 +211,14 @@ void apply_override(RawScenario& s, const std::string& section, const std::strin
   if (key == "plugin" && sec.count("plugin") && sec["plugin"].text != value.text) {
     // Swapping the plugin drops the file's keys of that section (they were the old plugin's);
     // keys set on the command line or by a matrix stay.
+    const std::string old_plugin = sec["plugin"].text;
     for (auto it = sec.begin(); it != sec.end();) {
       const std::string& f = it->second.origin.file;
       const bool keep = f == "command line" || (f == value.origin.file && it->first != "plugin") ||
                         kept_on_plugin_swap(section, it->first);
       if (!keep && it->first != "plugin")
         s.dropped.push_back("[" + section + "] " + it->first + " = " + it->second.text + " (" +
-                            it->second.origin.describe() + "): plugin " + sec["plugin"].text +
+                            it->second.origin.describe() + "): plugin " + old_plugin +
                             " -> " + value.text + " (" + value.origin.describe() + ")");
       it = keep ? std::next(it) : sec.erase(it);
     }
@@ -266,9 +267,12 @@ Params parse_section(const std::string& section, const OptionSet& options,
     const std::string text = given ? it->second.text : spec.default_value;
     Origin origin = given ? it->second.origin : Origin{"default", 0};
     if (spec.retired) {
-      if (given)
+      if (given) {
         notes.push_back(origin.describe() + ": [" + section + "] " + spec.name + " = " + text +
                         " is ignored: the key was retired (" + spec.help + ")");
+        out[spec.name] = text;  // kept, so that the plugin can refuse a value it would change
+        origins[spec.name] = origin;
+      }
       continue;
     }
     if (spec.optional) {
@@ -339,11 +343,14 @@ Params parse_section(const std::string& section, const OptionSet& options,
     for (const auto& e : errors) all += (all.empty() ? "" : "\n") + e;
     throw Error(all);
   }
-  // One-of groups: at most one member given (a default does not count), exactly one if required.
+  // One-of groups: at most one member given, exactly one if required. A member with a default
+  // counts only when given another value: resolved.ini writes every key with a default.
   for (const auto& g : options.groups()) {
     std::vector<std::string> set;
-    for (const auto& n : g.names)
-      if (out.count(n) && origins[n].file != "default") set.push_back(n);
+    for (const auto& n : g.names) {
+      const bool dflt = std::find(default_valued.begin(), default_valued.end(), n) != default_valued.end();
+      if (out.count(n) && origins[n].file != "default" && !dflt) set.push_back(n);
+    }
     std::string list;
     for (const auto& n : g.names) list += (list.empty() ? "" : " or ") + n;
     if (set.size() > 1)
@@ -575,7 +582,7 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
   for (const auto& info : kRoles) {
     if (!info.required) continue;
     const char* required = info.section;
-    if (!out.find(required)) {
+    if (!out.find(required) && !raw.sections.count(required)) {
       std::string valid;
       for (const auto& n : registry.names(*role_from_section(required))) valid += " " + n;
       errors.push_back(raw.file.string() + ": missing section [" + required + "] (plugin =" + valid +
@@ -584,7 +591,9 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
   }
   if (errors.size() == 1) throw Error(errors.front());
   if (!errors.empty()) {
-    std::string all = std::to_string(errors.size()) + " errors in " + raw.file.string() + ":";
+    std::size_t n = 0;  // a section's entry holds one error per line
+    for (const auto& e : errors) n += 1 + static_cast<std::size_t>(std::count(e.begin(), e.end(), '\n'));
+    std::string all = std::to_string(n) + " errors in " + raw.file.string() + ":";
     for (auto e : errors) {
       for (std::size_t k = e.find('\n'); k != std::string::npos; k = e.find('\n', k + 3)) e.replace(k, 1, "\n  ");
       all += "\n  " + e;

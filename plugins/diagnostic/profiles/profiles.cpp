@@ -47,7 +47,7 @@ class Profiles final : public Diagnostic {
     double window = window_;
     if (window == 0 && cycles_ > 0) window = static_cast<double>(cycles_) * 2 * M_PI / c.drive.omega;
     avg_ = WindowedProfiles(window);
-    if (!(c.fluid && c.fluid->has_grid())) {
+    if (!fields_of(c.fluid)) {
       const LayerMeasure m = measure_layer(w, column_);
       const double d = m.mean_diameter;
       const double level = std::max(c.fluid ? c.fluid->level() : 0.0, m.height + 2 * d);

@@ -66,7 +66,7 @@ class Snapshots final : public Diagnostic {
     }
     if (ec) params_.fail("folder", "cannot write snapshots to " + dir_.string() + ": " + ec.message());
     fs::remove(probe, ec);
-    if (grid_ && !(c.fluid && c.fluid->has_grid())) {
+    if (grid_ && !fields_of(c.fluid)) {
       log_->info("the fluid model has no grid: writing grains only");
       grid_ = false;
     }

@@ -2,10 +2,12 @@
 // (paper Sec. III B). Give the amplitude A and either the frequency f or the normalised
 // acceleration Gamma = A omega^2 / g. No vertical motion. Outside [start, start + duration]
 // the wall rests at X = 0 (before) or at its last position (after).
-// Parameters: amplitude [m], frequency [Hz], gamma [1], g [m/s^2], start [s], duration [s].
+// Parameters: amplitude [m], frequency [Hz] or gamma [1] (with [run] gravity as g), start [s],
+// duration [s].
 #include <cmath>
 
 #include "liquefy/error.hpp"
+#include "liquefy/options.hpp"
 #include "liquefy/plugin.hpp"
 
 namespace liquefy {
@@ -17,7 +19,14 @@ class Sinusoid final : public Driver {
       : A_(p.real("amplitude")), start_(p.real("start")),
         duration_(p.optional_real("duration").value_or(0.0)) {
     // frequency or gamma, exactly one (checked by the declaration); g is [run] gravity.
+    if (p.has("g")) {  // retired: [run] gravity is the g; a different old value would change Gamma
+      double old = 0;
+      if (!read_number(p.string("g"), old) || old != g)
+        p.fail("g", "retired: [run] gravity (" + std::to_string(g) + ") is the g of Gamma = A omega^2 / g; "
+                    "set [run] gravity instead");
+    }
     const auto f = p.optional_real("frequency");
+    if (!f && !(g > 0)) p.fail("gamma", "Gamma = A omega^2 / g needs [run] gravity > 0 (give frequency)");
     omega_ = f ? 2 * M_PI * *f : std::sqrt(*p.optional_real("gamma") * g / A_);
     gamma_ = A_ * omega_ * omega_ / g;
   }

@@ -57,7 +57,7 @@ class Dpp final : public GridFluid {
          "on the small test layer, and the run checks the real operator every 100 coupling steps)\n";
     if (number > 0.25 && !allow_unstable_)
       params_.fail("integrator", "euler needs r = D dt_c / h^2 <= 0.25, here " + std::to_string(number) +
-                                     ": lower [fluid] every or [run] dt, or use integrator = cvode "
+                                     ": lower [fluid] every (or coupling_interval) or [run] dt, or use integrator = cvode "
                                      "(allow_unstable = true runs it anyway, to see the failure)");
     return r + o.str();
   }
@@ -96,7 +96,7 @@ class Dpp final : public GridFluid {
         if (r > 0.25 && !allow_unstable_) {
           std::ostringstream m;
           m << "integrator = euler: r = dt_c |lambda_max| / 8 = " << r << " > 0.25 at t = " << t
-            << " s (D dt_c / h^2 on a uniform grid): the explicit step is unstable; lower [fluid] every "
+            << " s (D dt_c / h^2 on a uniform grid): the explicit step is unstable; lower [fluid] every (or coupling_interval) "
                "or [run] dt, or use integrator = cvode";
           params_.fail("integrator", m.str());
         }

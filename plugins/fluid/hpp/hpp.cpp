@@ -21,7 +21,8 @@ namespace {
 class Hpp final : public FluidModel {
  public:
   Hpp(const Params& p, const PluginContext& ctx)
-      : rho_f_(p.real("rho_f")), level_setting_(p), log_(ctx.log) {}
+      : rho_f_(p.real("rho_f")), level_setting_(p), level_(level_setting_.absolute.value_or(0.0)),
+        log_(ctx.log) {}
 
   void setup(World& w, const PermeabilityLaw*) override {
     level_ = level_setting_.resolve(w, *log_);

@@ -33,6 +33,13 @@ class Sediment final : public Initializer {
  public:
   Sediment(const Params& p, const PluginContext& ctx)
       : p_(p), log_(ctx.log), rho_f_(ctx.fluid_density) {
+    if (p.has("fluid_density")) {  // retired: [fluid] rho_f sets the buoyancy
+      double old = 0;
+      if (!read_number(p.string("fluid_density"), old) || old != rho_f_)
+        p.fail("fluid_density", "retired: the scenario's [fluid] rho_f (" + std::to_string(rho_f_) +
+                                    " kg/m^3, 0 without a [fluid]) sets the buoyancy while preparing; "
+                                    "set [fluid] rho_f instead");
+    }
     const double L = p.real("width"), dmin = p.real("d_min"), dmax = p.real("d_max");
     p.require(dmax >= dmin, "d_max", "must be >= d_min");
     p.require(L >= 8 * dmax, "width", "must hold at least 8 of the largest grains");

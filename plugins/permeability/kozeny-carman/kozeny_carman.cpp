@@ -26,12 +26,12 @@ class KozenyCarman final : public PermeabilityLaw {
  public:
   KozenyCarman(const Params& p, const PluginContext& ctx)
       : phi0_(p.real("phi0")), r_ref_(p.real("r_ref")), phi_max_(p.real("phi_max")) {
-    // kappa0 or alpha (one of, checked by the declaration); neither: Table I's kappa0.
+    // kappa0 or alpha (one of, checked by the declaration: kappa0 at its default does not count).
     if (auto alpha = p.optional_real("alpha")) {
       alpha_ = *alpha;
       kappa0_ = alpha_ * r_ref_ * r_ref_ * carman(phi0_);
     } else {
-      kappa0_ = p.optional_real("kappa0").value_or(kDefaultKappa0);
+      kappa0_ = p.real("kappa0");
       alpha_ = kappa0_ / (r_ref_ * r_ref_ * carman(phi0_));
     }
     p.require(phi_max_ > phi0_, "phi_max", "must exceed the reference porosity phi0");
@@ -59,8 +59,8 @@ class KozenyCarman final : public PermeabilityLaw {
 };
 
 void declare(OptionSet& o) {
-  o.optional_real("kappa0", "m^2", "Permeability at phi0 and r_ref (alpha follows)",
-                  "6.1e-11 (Table I's highest), unless alpha is given", Range::positive())
+  o.real("kappa0", kDefaultKappa0, "m^2", "Permeability at phi0 and r_ref (unless alpha is given)",
+         Range::positive())
       .optional_real("alpha", "1", "Prefactor alpha (instead of kappa0; kappa0 follows)",
                      "from kappa0", Range::positive())
       .legacy_zero()

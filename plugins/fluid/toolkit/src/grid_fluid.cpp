@@ -31,6 +31,7 @@ void GridFluid::declare_common(OptionSet& o) {
 GridFluid::GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::string name)
     : beta_(p.real("beta")), eta_(p.real("eta")), log_(std::move(log)), params_(p),
       name_(std::move(name)), rho_f_(p.real("rho_f")), level_setting_(p),
+      level_(level_setting_.absolute.value_or(0.0)),
       spacing_(p.optional_real("spacing")), phi_c_(p.real("phi_c")) {
   allow_unstable_ = p.boolean("allow_unstable");
 }
@@ -170,7 +171,7 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
     if (dtc > 0.5 * td)
       o << "  WARNING       coupling interval " << dtc << " s exceeds half the diffusion "
         << "time " << td << " s (measured harmless up to 0.5 t_d): the pressure lags the grains; "
-        << "lower [fluid] every\n";
+        << "lower [fluid] " << (params_.has("coupling_interval") ? "coupling_interval" : "every") << "\n";
   }
   o << "  stability     D dt_c / dx^2 = " << D * dtc / (dx * dx) << " (explicit diffusion "
     << "would need <= 0.25; CVODE's BDF is implicit)\n";
@@ -186,11 +187,14 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
     m << "coupling interval every x dt = " << dtc << " s exceeds the grains' Darcy relaxation "
       << "time rho_s (1 - phi0) kappa0 / eta = " << tau << " s: the explicit coupling would be "
       << "unstable; ";
-    if (tau >= in.dt)
+    const bool seconds = params_.has("coupling_interval");
+    if (tau >= in.dt && seconds)
+      m << "lower [fluid] coupling_interval to at most " << tau << " s";
+    else if (tau >= in.dt)
       m << "lower [fluid] every to at most " << static_cast<long long>(tau / in.dt);
     else
       m << "even one solid step is longer (lower [run] dt, or raise the permeability)";
-    params_.fail("every", m.str());
+    params_.fail(seconds ? "coupling_interval" : "every", m.str());
   }
   o << "  u_sy          " << usy << " m/s downward (Eq. 22, grad sigma0 = " << grad_sigma0
     << " Pa/m)\n";

@@ -71,7 +71,7 @@ class GridFluid : public FluidModel, public FluidFields {
   std::string name_;
   double rho_f_;
   LevelSetting level_setting_;
-  double level_ = 0;
+  double level_ = 0;  // the absolute level when given (check), the resolved one after setup
   std::optional<double> spacing_;
   double phi_c_;
   const PermeabilityLaw* perm_ = nullptr;
