@@ -144,3 +144,20 @@ TEST_CASE("a retired key at another value than its replacement is refused", "[co
   auto same = cli("check " + demo + " --set driver.g=9.81");
   CHECK(same.status == 0);
 }
+
+TEST_CASE("check's wall-time estimate is measured on this machine, unless the bed is prepared",
+          "[composing][estimate]") {
+  auto r = cli("check " + demo + " --calibrate 0.3");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK(r.out.find("calibrated on this machine (") != std::string::npos);
+  CHECK(r.out.find("fluid and driver included") != std::string::npos);
+  auto none = cli("check " + demo + " --calibrate 0");
+  CHECK(none.out.find("on one thread (at 4e+07 particle-steps/s") != std::string::npos);
+  auto prep = cli("check " + std::string(LIQUEFY_SOURCE_DIR) + "/scenarios/prepare-narrow-packing.ini");
+  INFO(prep.out);
+  CHECK(prep.out.find("not calibrated: the initializer prepares the bed") != std::string::npos);
+  auto bad = cli("check " + demo + " --calibrate -1");
+  CHECK(bad.status == 1);
+  CHECK(bad.out.find("--calibrate: expected 0 to 3600 seconds") != std::string::npos);
+}

@@ -21,7 +21,7 @@ using namespace liquefy;
 
 static const char* kUsage = R"(usage:
   liquefy run SCENARIO [--set section.key=value]... [--out DIR] [--force] [--quiet]
-  liquefy check SCENARIO [--set section.key=value]...
+  liquefy check SCENARIO [--set section.key=value]... [--calibrate SECONDS]
   liquefy matrix FILE [-j N] [--out DIR] [--set section.key=value]... [--threads N] [--retry-failed]
   liquefy matrix FILE --list | --gather | --submit slurm [--sbatch ARG]...  [--out DIR]
   liquefy plugins
@@ -267,7 +267,8 @@ int main(int argc, char** argv) {
       opts.add_options()("scenario", po::value<std::string>(), "scenario file")(
           "set", po::value<std::vector<std::string>>()->composing(), "section.key=value")(
           "out", po::value<std::string>(), "run folder")("force", "replace an existing run folder")(
-          "quiet", "no progress lines");
+          "quiet", "no progress lines")(
+          "calibrate", po::value<double>(), "check: seconds of real stepping for the wall-time estimate (0: none)");
       po::positional_options_description pos;
       pos.add("scenario", 1);
       po::variables_map vm;
@@ -294,6 +295,9 @@ int main(int argc, char** argv) {
         auto log = std::make_shared<spdlog::logger>(
             "liquefy", std::make_shared<spdlog::sinks::stderr_color_sink_mt>());
         Simulation sim(resolved, registry, log);
+        const double budget = vm.count("calibrate") ? vm["calibrate"].as<double>() : 1.0;
+        if (!(budget >= 0) || budget > 3600) throw Error("--calibrate: expected 0 to 3600 seconds");
+        if (budget > 0) sim.calibrate(budget);
         std::cout << sim.check_report();
         return 0;
       }

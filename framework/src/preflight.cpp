@@ -181,8 +181,15 @@ std::string check_report(const Simulation::Impl& I, const CheckFigures& F) {
   if (I.fluid)
     o << "fluid coupling  every " << I.fluid_every << " solid steps = "
       << static_cast<double>(I.fluid_every) * F.dt << " s\n";
-  o << "estimated wall  " << format_hms(F.estimated_wall_s) << " on one thread (at "
-    << F.estimated_rate << " particle-steps/s, excluding initialisation)\n";
+  if (F.calibrated)
+    o << "estimated wall  " << format_hms(F.estimated_wall_s) << " + initialisation "
+      << F.init_wall_s << " s, calibrated on this machine (" << F.calibration_steps
+      << " steps in " << F.calibration_wall_s << " s: " << F.estimated_rate
+      << " particle-steps/s, fluid and driver included, diagnostics not)\n";
+  else
+    o << "estimated wall  " << format_hms(F.estimated_wall_s) << " on one thread (at "
+      << F.estimated_rate << " particle-steps/s, excluding initialisation)"
+      << (F.calibration_note.empty() ? "" : "; " + F.calibration_note) << "\n";
   if (!I.fluid_report.empty()) o << I.fluid_report;
   for (const auto& d : s.disabled) o << "disabled        [" << d << "] by plugin = none\n";
   for (const auto& d : s.dropped) o << "dropped key     " << d << "\n";

@@ -66,6 +66,60 @@ void Simulation::log_to(const fs::path& file) {
 
 std::string Simulation::check_report() const { return liquefy::check_report(*impl_, figures_); }
 
+void Simulation::calibrate(double budget_s) {
+  auto& I = *impl_;
+  auto& w = I.world;
+  auto& F = figures_;
+  struct Prepares {};
+  try {
+    w.gravity = -I.run.real("gravity");
+    const auto t0 = Clock::now();
+    InitContext ctx;
+    ctx.advance = [](double, const std::function<double(double)>&) { throw Prepares{}; };
+    ctx.kinetic_energy = [] { return 0.0; };
+    I.init->initialize(w, ctx);
+    w.validate();
+    I.ensure_solid();
+    w.time = 0;
+    w.step = 0;
+    if (I.driver) I.driver->setup(w);
+    if (I.fluid) I.fluid->setup(w, I.permeability.get());
+    Stepper stepper(w, *I.solid, I.dt);
+    stepper.set_driver(I.driver.get());
+    stepper.set_fluid(I.fluid.get(), I.fluid_every);
+    stepper.enable_guard(I.run.real("max_speed"));
+    stepper.prime();
+    F.init_wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    // The first 30 % of the budget is a warm-up, not timed: the first steps of a loaded bed run
+    // faster than the rest (measured on the paper layer: 4.5e7 particle-steps/s in the first
+    // wall second, 3.8e7 after).
+    long long n = 0;
+    const auto t_warm = Clock::now();
+    while (n < F.steps && std::chrono::duration<double>(Clock::now() - t_warm).count() < 0.3 * budget_s)
+      for (int k = 0; k < 64 && n < F.steps; ++k, ++n) stepper.step();
+    const long long n0 = n;
+    const auto t1 = Clock::now();
+    double wall = 0;
+    while (n < F.steps && wall < 0.7 * budget_s) {
+      for (int k = 0; k < 64 && n < F.steps; ++k, ++n) stepper.step();
+      wall = std::chrono::duration<double>(Clock::now() - t1).count();
+    }
+    n -= n0;
+    if (n <= 0) return;
+    F.calibrated = true;
+    F.calibration_steps = n;
+    F.calibration_wall_s = wall;
+    const double per_step = wall / static_cast<double>(n);
+    F.estimated_wall_s = per_step * static_cast<double>(F.steps);
+    F.estimated_rate = static_cast<double>(F.free_grains) / per_step;
+  } catch (const Prepares&) {
+    F.calibration_note = "not calibrated: the initializer prepares the bed (the estimate assumes " +
+                         std::to_string(static_cast<long long>(F.estimated_rate)) + " particle-steps/s)";
+  } catch (const Error& e) {
+    F.calibration_note = std::string("calibration stopped: ") + e.what();
+  }
+}
+
 Summary Simulation::run(const fs::path& run_dir) {
   auto& I = *impl_;
   auto& w = I.world;

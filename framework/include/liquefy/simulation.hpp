@@ -35,6 +35,11 @@ struct CheckFigures {
   long long steps = 0;
   double estimated_wall_s = 0;
   double estimated_rate = 0;  // particle-steps/s assumed for the estimate
+  // Set by Simulation::calibrate: the estimate measured on this machine (fluid included).
+  bool calibrated = false;
+  long long calibration_steps = 0;
+  double calibration_wall_s = 0, init_wall_s = 0;
+  std::string calibration_note;  // why there is no calibration, when there is none
 };
 
 class Simulation {
@@ -45,6 +50,12 @@ class Simulation {
 
   const CheckFigures& figures() const { return figures_; }
   std::string check_report() const;
+  // `liquefy check`'s wall-time estimate measured instead of assumed: initialises the scene (as
+  // a run does, writing nothing) and times the real step — solid, contacts, driver, fluid — for
+  // about `budget_s` of wall time, then scales to the run's steps. Not for scenes whose
+  // initializer prepares the bed (minutes of deposit): figures().calibration_note says so.
+  // Uses up the simulation (run() is not possible afterwards).
+  void calibrate(double budget_s);
   // Sends the host's and every plugin's log to this file too.
   void log_to(const std::filesystem::path& file);
   // Runs the scenario writing into run_dir (which must exist). Returns the summary.
