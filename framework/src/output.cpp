@@ -272,6 +272,7 @@ Packing read_packing(const fs::path& file) {
     }
     if (!(row.r > 0))
       throw Error(file.string() + ":" + std::to_string(n) + ": radius must be > 0");
+    row.line = n;
     p.rows.push_back(row);
   }
   if (p.rows.empty()) throw Error(file.string() + ": packing file holds no grains");

@@ -67,6 +67,7 @@ class Summary {
 struct PackingRow {
   int kind;  // 0 free, 1 wall
   double x, y, r, theta, vx, vy, omega;
+  int line;  // in the file, for error messages
 };
 struct Packing {
   double width = 0;  // 0 when the file does not say

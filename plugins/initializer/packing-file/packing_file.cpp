@@ -1,7 +1,7 @@
 // packing-file — loads a saved packing: liquefy's own 9-column files (written by
 // [run] save_packing) or the 4-column "type x y radius" tables of ../shared/peers/lammps.
-// Parameters: file (relative to the scenario file), density [kg/m^3], width [m] (0: from the
-// file's header).
+// Parameters: file (relative to the scenario file), density [kg/m^3], width [m] (unset: from
+// the file's header).
 #include <algorithm>
 
 #include "liquefy/error.hpp"
@@ -12,6 +12,8 @@
 namespace liquefy {
 namespace {
 
+constexpr double kMaxSpeed = 1e4;  // [m/s]: faster than sound in any grain material
+
 class PackingFile final : public Initializer {
  public:
   explicit PackingFile(const Params& p) : density_(p.real("density")) {
@@ -19,9 +21,45 @@ class PackingFile final : public Initializer {
     p.require(!f.empty(), "file", "give the packing file to load");
     if (!std::filesystem::exists(f)) p.fail("file", "packing file not found (looked for " + f.string() + ")");
     packing_ = read_packing(f);  // errors name the file and line
-    width_ = p.real("width") > 0 ? p.real("width") : packing_.width;
+    width_ = p.optional_real("width").value_or(packing_.width);
     p.require(width_ > 0, "width", "the file has no '# width' header; give the periodic width");
     file_ = f;
+    check_layer(p, f.string());
+  }
+
+  // Refused before anything is allocated: values no packing holds (a grain 1e6 m away makes
+  // a neighbour grid of terabytes; omega = 1e308 overflows at the first step).
+  void check_layer(const Params& p, const std::string& f) const {
+    double dmax = 0, ylo = 1e300, yhi = -1e300;
+    for (const auto& g : packing_.rows) {
+      dmax = std::max(dmax, 2 * g.r);
+      ylo = std::min(ylo, g.y);
+      yhi = std::max(yhi, g.y);
+    }
+    const double tall = std::max(1e4 * dmax, 100 * width_);
+    for (const auto& g : packing_.rows) {
+      const std::string at = f + ":" + std::to_string(g.line) + ": ";
+      const double speed = std::max({std::abs(g.vx), std::abs(g.vy), std::abs(g.omega) * g.r});
+      if (!(speed <= kMaxSpeed))
+        p.fail("file", at + "a grain moving at " + std::to_string(speed) + " m/s (velocity or spin r omega): above " +
+                           std::to_string(kMaxSpeed) + " m/s, not a packing");
+      if (!(g.x >= -width_ && g.x <= 2 * width_))
+        p.fail("file", at + "a grain at x = " + std::to_string(g.x) + " m, outside the layer's width " +
+                           std::to_string(width_) + " m (more than a width beyond it)");
+    }
+    if (!(yhi - ylo <= tall)) {  // name the grain farthest from the median height
+      std::vector<double> ys;
+      for (const auto& g : packing_.rows) ys.push_back(g.y);
+      std::nth_element(ys.begin(), ys.begin() + static_cast<long>(ys.size() / 2), ys.end());
+      const double mid = ys[ys.size() / 2];
+      const PackingRow* far = &packing_.rows.front();
+      for (const auto& g : packing_.rows)
+        if (std::abs(g.y - mid) > std::abs(far->y - mid)) far = &g;
+      p.fail("file", f + ":" + std::to_string(far->line) + ": a grain at y = " + std::to_string(far->y) +
+                         " m, far outside the layer (its grains' median height " + std::to_string(mid) +
+                         " m; a packing spans at most 1e4 grain diameters or 100 widths, " +
+                         std::to_string(tall) + " m)");
+    }
   }
 
   GrainEstimate estimate() const override {
@@ -77,7 +115,8 @@ class PackingFile final : public Initializer {
 void declare(OptionSet& o) {
   o.input_file("file", "", "Packing file (relative to the scenario file that sets it)")
       .real("density", 2640.0, "kg/m^3", "Grain density rho_s", Range::positive())
-      .real("width", 0.0, "m", "Periodic width (0: from the file's header)", Range::non_negative());
+      .optional_real("width", "m", "Periodic width", "from the file's '# width' header", Range::positive())
+      .legacy_zero();
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {

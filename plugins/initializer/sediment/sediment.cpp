@@ -14,6 +14,7 @@
 // upper halves form the rough floor. Save the result with [run] save_packing.
 #include <cmath>
 #include <random>
+#include <sstream>
 
 #include "liquefy/error.hpp"
 #include "liquefy/measure.hpp"
@@ -29,6 +30,8 @@ struct Spot {
   double x, y, r;
 };
 
+constexpr double kMaxWallGrains = 1e7;  // as [initializer] count's bound: ~2 GB of grains
+
 class Sediment final : public Initializer {
  public:
   Sediment(const Params& p, const PluginContext& ctx)
@@ -43,6 +46,14 @@ class Sediment final : public Initializer {
     const double L = p.real("width"), dmin = p.real("d_min"), dmax = p.real("d_max");
     p.require(dmax >= dmin, "d_max", "must be >= d_min");
     p.require(L >= 8 * dmax, "width", "must hold at least 8 of the largest grains");
+    // The wall is width / d_mean glued grains: an absurd width is refused before allocating.
+    const double wall_grains = L / (0.5 * (dmin + dmax));
+    if (!(wall_grains <= kMaxWallGrains)) {
+      std::ostringstream m;
+      m << "would make " << wall_grains << " wall grains (width / mean diameter); at most "
+        << kMaxWallGrains << " (a layer " << kMaxWallGrains * 0.5 * (dmin + dmax) << " m wide)";
+      p.fail("width", m.str());
+    }
     std::mt19937_64 rng(static_cast<std::uint64_t>(p.integer("seed")));
     std::uniform_real_distribution<double> dist(dmin, dmax);
     // wall: diameters drawn until they span L, rescaled to span it exactly
