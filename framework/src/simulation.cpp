@@ -48,6 +48,24 @@ const char* stop_signal_name(int sig) { return sig == SIGINT ? "SIGINT" : "SIGTE
 
 }  // namespace
 
+// The run proper's start, after initialisation: time 0, no preparation damping or friction
+// scale, the driver and the fluid set up, a stepper primed (forces at t = 0).
+static Stepper begin_run(Simulation::Impl& I) {
+  World& w = I.world;
+  w.time = 0;
+  w.step = 0;
+  w.viscous_damping = 0;
+  w.friction_scale = 1;
+  if (I.driver) I.driver->setup(w);
+  if (I.fluid) I.fluid->setup(w, I.permeability.get());
+  Stepper stepper(w, *I.solid, I.dt);
+  stepper.set_driver(I.driver.get());
+  stepper.set_fluid(I.fluid.get(), I.fluid_every);
+  stepper.enable_guard(I.run.real("max_speed"));
+  stepper.prime();
+  return stepper;
+}
+
 Simulation::Simulation(const ResolvedScenario& s, const PluginRegistry& r,
                        std::shared_ptr<spdlog::logger> log)
     : impl_(std::make_unique<Impl>(s, r, std::move(log))) {
@@ -80,15 +98,7 @@ void Simulation::calibrate(double budget_s) {
     I.init->initialize(w, ctx);
     w.validate();
     I.ensure_solid();
-    w.time = 0;
-    w.step = 0;
-    if (I.driver) I.driver->setup(w);
-    if (I.fluid) I.fluid->setup(w, I.permeability.get());
-    Stepper stepper(w, *I.solid, I.dt);
-    stepper.set_driver(I.driver.get());
-    stepper.set_fluid(I.fluid.get(), I.fluid_every);
-    stepper.enable_guard(I.run.real("max_speed"));
-    stepper.prime();
+    Stepper stepper = begin_run(I);
     F.init_wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
     // The first 30 % of the budget is a warm-up, not timed: the first steps of a loaded bed run
     // faster than the rest (measured on the paper layer: 4.5e7 particle-steps/s in the first
@@ -172,17 +182,7 @@ Summary Simulation::run(const fs::path& run_dir) {
            times.init_wall);
 
   // ---- the run proper: time starts at 0 ----
-  w.time = 0;
-  w.step = 0;
-  w.viscous_damping = 0;
-  w.friction_scale = 1;
-  if (I.driver) I.driver->setup(w);
-  if (I.fluid) I.fluid->setup(w, I.permeability.get());
-  Stepper stepper(w, *I.solid, I.dt);
-  stepper.set_driver(I.driver.get());
-  stepper.set_fluid(I.fluid.get(), I.fluid_every);
-  stepper.enable_guard(I.run.real("max_speed"));
-  stepper.prime();
+  Stepper stepper = begin_run(I);
   // The summary's space is set aside before any output: a disk that fills up during the run
   // still gets its summary (and its status) at the end.
   Summary::reserve(run_dir / "summary.json", 256 * 1024);
