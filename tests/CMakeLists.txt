@@ -110,3 +110,11 @@ add_test(NAME docs_commands
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-doc-commands.py ${PROJECT_SOURCE_DIR}
           $<TARGET_FILE:liquefy> ${PROJECT_BINARY_DIR}/doc-commands
           README.md docs/user-guide.md docs/plugin-guide.md docs/validation.md docs/performance.md docs/speed-accuracy.md)
+
+# The scenario fuzzer: a bounded, seeded sample of one-key mutations of the demo plus every
+# regression it ever found (tests/fuzz/regressions.txt); none may crash, exit 3, hang or give an
+# error naming no file or key.
+add_test(NAME fuzz_scenarios
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz-scenarios.py $<TARGET_FILE:liquefy>
+          ${PROJECT_SOURCE_DIR}/scenarios/demo.ini ${PROJECT_BINARY_DIR}/fuzz --count 300 --seed 7
+          --regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions.txt)

@@ -28,6 +28,11 @@ class Sinusoid final : public Driver {
     const auto f = p.optional_real("frequency");
     if (!f && !(g > 0)) p.fail("gamma", "Gamma = A omega^2 / g needs [run] gravity > 0 (give frequency)");
     omega_ = f ? 2 * M_PI * *f : std::sqrt(*p.optional_real("gamma") * g / A_);
+    if (!(std::isfinite(omega_) && omega_ > 0))
+      p.fail(f ? "frequency" : "amplitude",
+             f ? "the angular frequency 2 pi f is not finite"
+               : "Gamma g / A gives no finite angular frequency (an amplitude this small shakes at "
+                 "an infinite frequency)");
     gamma_ = A_ * omega_ * omega_ / g;
   }
 

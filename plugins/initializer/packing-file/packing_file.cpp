@@ -20,6 +20,7 @@ class PackingFile final : public Initializer {
     std::filesystem::path f = p.path("file");
     p.require(!f.empty(), "file", "give the packing file to load");
     if (!std::filesystem::exists(f)) p.fail("file", "packing file not found (looked for " + f.string() + ")");
+    if (std::filesystem::is_directory(f)) p.fail("file", f.string() + " is a folder, not a packing file");
     packing_ = read_packing(f);  // errors name the file and line
     width_ = p.optional_real("width").value_or(packing_.width);
     p.require(width_ > 0, "width", "the file has no '# width' header; give the periodic width");
@@ -36,6 +37,14 @@ class PackingFile final : public Initializer {
       ylo = std::min(ylo, g.y);
       yhi = std::max(yhi, g.y);
     }
+    double xlo = 1e300, xhi = -1e300;
+    for (const auto& g : packing_.rows) {
+      xlo = std::min(xlo, g.x - g.r);
+      xhi = std::max(xhi, g.x + g.r);
+    }
+    if (!(width_ <= 100 * (xhi - xlo)))  // a periodic cell of width / d cells: memory
+      p.fail("width", "the grains span " + std::to_string(xhi - xlo) + " m; a periodic width more than " +
+                          "100 times wider is not this packing's (give the layer's width, or leave it unset)");
     const double tall = std::max(1e4 * dmax, 100 * width_);
     for (const auto& g : packing_.rows) {
       const std::string at = f + ":" + std::to_string(g.line) + ": ";
