@@ -43,3 +43,39 @@ TEST_CASE("a sediment width that would allocate 1e21 wall grains is refused at o
   CHECK(r.status == 1);
   CHECK(r.out.find("[initializer] width = 1e+19: would make 1e+21 wall grains") != std::string::npos);
 }
+
+TEST_CASE("a forced run keeps the old run until the new one has started", "[errors][force]") {
+  const std::string dir = temp_dir("force");
+  // A packing of free grains only: the sinusoid refuses it when the run starts (after the run
+  // folder exists), so the new run fails before its first step.
+  std::string free_only;
+  for (const auto& line : {slurp(data("small-packing.txt"))}) {
+    std::size_t a = 0;
+    while (a < line.size()) {
+      std::size_t b = line.find('\n', a);
+      std::string row = line.substr(a, b - a);
+      if (row.rfind("1 ", 0) != 0) free_only += row + "\n";
+      a = b == std::string::npos ? line.size() : b + 1;
+    }
+  }
+  write_file(dir + "/free.txt", free_only);
+  const std::string small = std::string(LIQUEFY_SOURCE_DIR) + "/tests/data/small-layer.ini";
+  auto first = cli("run " + small + " --set run.duration=0.0005 --out " + dir + "/run --quiet");
+  REQUIRE(first.status == 0);
+  const std::string before = slurp(dir + "/run/summary.json");
+  REQUIRE(before.find("\"completed\"") != std::string::npos);
+  auto failing = cli("run " + small + " --set run.duration=0.0005 --set initializer.file=" + dir +
+                     "/free.txt --out " + dir + "/run --force --quiet");
+  INFO(failing.out);
+  CHECK(failing.status == 1);
+  CHECK(failing.out.find("no wall grains") != std::string::npos);
+  CHECK(failing.out.find("the old run folder") != std::string::npos);
+  CHECK(slurp(dir + "/run/summary.json") == before);  // the old run, untouched
+  auto again = cli("run " + small + " --set run.duration=0.001 --out " + dir + "/run --force --quiet");
+  CHECK(again.status == 0);
+  CHECK(slurp(dir + "/run/summary.json").find("\"simulated_s\": 0.001") != std::string::npos);
+  std::size_t aside = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    aside += e.path().filename().string().find(".replaced-") != std::string::npos;
+  CHECK(aside == 0);
+}

@@ -5,7 +5,10 @@
 
 #include <cmath>
 #include <fstream>
+#include <optional>
 #include <sstream>
+
+#include <unistd.h>
 
 #include "liquefy/error.hpp"
 #include "liquefy/file_lock.hpp"
@@ -116,34 +119,61 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
       throw Error("run folder " + out.string() + " is in use by a running run; wait for it or use --out DIR");
     return lock;
   };
+  // --force keeps the old run until the new one has started: it is moved aside
+  // (OUT.replaced-PID), removed once the new run is past its initialisation, and moved back if
+  // the new run fails before that.
+  fs::path old;
   if (fs::exists(out)) {
     if (!force)
       throw Error("run folder " + out.string() +
                   " exists; pass --force to replace it or --out DIR to write elsewhere");
-    if (fs::is_directory(out)) lock_folder();  // refuses a folder a running run holds
+    std::optional<FileLock> old_lock;
+    if (fs::is_directory(out)) old_lock.emplace(lock_folder());  // refuses a folder a running run holds
+    fs::path aside = out;
+    aside += ".replaced-" + std::to_string(::getpid());
     std::error_code rec;
-    fs::remove_all(out, rec);
-    if (rec) throw Error("cannot replace the run folder " + out.string() + ": " + rec.message());
+    fs::rename(out, aside, rec);
+    if (rec) throw Error("cannot move the old run folder " + out.string() + " aside: " + rec.message());
+    old = aside;
   }
-  std::error_code ec;
-  fs::create_directories(out, ec);
-  if (ec)
-    throw Error("cannot create the run folder " + out.string() + ": " + ec.message() +
-                " (choose another with --out DIR)");
-  const FileLock held = lock_folder();
-  {
-    std::ofstream ini(out / "resolved.ini");
-    ini << resolved.to_ini();
-    ini.flush();
-    if (!ini)
-      throw Error("cannot write to the run folder " + out.string() +
-                  " (permission denied or disk full; choose another with --out DIR)");
+  auto restore = [&] {
+    if (old.empty()) return;
+    std::error_code e1, e2;
+    fs::remove_all(out, e1);
+    fs::rename(old, out, e2);
+    if (!e2) log->warn("the old run folder {} is kept (the new run failed before it started)", out.string());
+  };
+  auto drop_old = [&] {
+    if (old.empty()) return;
+    std::error_code e;
+    fs::remove_all(old, e);
+    if (e) log->warn("could not remove the replaced run folder {}: {}", old.string(), e.message());
+    old.clear();
+  };
+  try {
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (ec)
+      throw Error("cannot create the run folder " + out.string() + ": " + ec.message() +
+                  " (choose another with --out DIR)");
+    const FileLock held = lock_folder();
+    {
+      std::ofstream ini(out / "resolved.ini");
+      ini << resolved.to_ini();
+      ini.flush();
+      if (!ini)
+        throw Error("cannot write to the run folder " + out.string() +
+                    " (permission denied or disk full; choose another with --out DIR)");
+    }
+    sim.log_to(out / "log.txt");
+    log->info("run folder {}", out.string());
+    std::istringstream rep(sim.check_report());
+    for (std::string line; std::getline(rep, line);) log->info("{}", line);
+    return sim.run(out, drop_old);
+  } catch (...) {
+    restore();  // only while the old run is still aside: the new one never started
+    throw;
   }
-  sim.log_to(out / "log.txt");
-  log->info("run folder {}", out.string());
-  std::istringstream rep(sim.check_report());
-  for (std::string line; std::getline(rep, line);) log->info("{}", line);
-  return sim.run(out);
 }
 
 

@@ -130,7 +130,7 @@ void Simulation::calibrate(double budget_s) {
   }
 }
 
-Summary Simulation::run(const fs::path& run_dir) {
+Summary Simulation::run(const fs::path& run_dir, const std::function<void()>& started) {
   auto& I = *impl_;
   auto& w = I.world;
   auto& log = *I.log;
@@ -194,6 +194,7 @@ Summary Simulation::run(const fs::path& run_dir) {
     failed.write(run_dir / "summary.json");
     throw;
   }
+  if (started) started();
 
   times.before = I.solid->stats();  // the preparation's share is not the run's
   const long long steps = F.steps;

@@ -4,6 +4,7 @@
 // for runs, preparation stages and the tests; diagnostics run after each step at their own
 // interval.
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -59,7 +60,9 @@ class Simulation {
   // Sends the host's and every plugin's log to this file too.
   void log_to(const std::filesystem::path& file);
   // Runs the scenario writing into run_dir (which must exist). Returns the summary.
-  Summary run(const std::filesystem::path& run_dir);
+  // `started` is called once the run has started (initialised, diagnostics open, before the
+  // first step).
+  Summary run(const std::filesystem::path& run_dir, const std::function<void()>& started = {});
 
   struct Impl;  // the scheduler's parts (framework/src/simulation_impl.hpp)
 
