@@ -2,6 +2,9 @@
 // file, line or key and what was expected, and returns at once.
 #include <catch2/catch.hpp>
 
+#include <filesystem>
+#include <sstream>
+
 #include "support.hpp"
 
 using namespace liquefy::test;
@@ -49,15 +52,9 @@ TEST_CASE("a forced run keeps the old run until the new one has started", "[erro
   // A packing of free grains only: the sinusoid refuses it when the run starts (after the run
   // folder exists), so the new run fails before its first step.
   std::string free_only;
-  for (const auto& line : {slurp(data("small-packing.txt"))}) {
-    std::size_t a = 0;
-    while (a < line.size()) {
-      std::size_t b = line.find('\n', a);
-      std::string row = line.substr(a, b - a);
-      if (row.rfind("1 ", 0) != 0) free_only += row + "\n";
-      a = b == std::string::npos ? line.size() : b + 1;
-    }
-  }
+  std::istringstream packing(slurp(data("small-packing.txt")));
+  for (std::string row; std::getline(packing, row);)
+    if (row.rfind("1 ", 0) != 0) free_only += row + "\n";  // kind 1: wall grains
   write_file(dir + "/free.txt", free_only);
   const std::string small = std::string(LIQUEFY_SOURCE_DIR) + "/tests/data/small-layer.ini";
   auto first = cli("run " + small + " --set run.duration=0.0005 --out " + dir + "/run --quiet");
