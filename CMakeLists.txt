@@ -13,7 +13,6 @@ endif()
 option(LIQUEFY_NATIVE "Compile with -march=native (benchmarks only; default build runs on any x86-64)" OFF)
 option(LIQUEFY_WERROR "Treat warnings as errors" OFF)
 option(LIQUEFY_BUILD_TESTS "Build the Catch2 test suite" ON)
-option(LIQUEFY_OPENMP "Thread the DEM with OpenMP" ON)
 
 include(GNUInstallDirs)
 
@@ -31,9 +30,6 @@ find_package(SUNDIALS 6.4 REQUIRED)
 find_package(spdlog 1.10 REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Threads REQUIRED)
-if(LIQUEFY_OPENMP)
-  find_package(OpenMP REQUIRED)
-endif()
 
 add_library(liquefy_warnings INTERFACE)
 target_compile_options(liquefy_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)

@@ -1,7 +1,8 @@
 add_subdirectory(fluid/toolkit)
 
-liquefy_add_plugin(NAME dem2d SOURCES solid/dem2d/dem2d.cpp
-                   LIBS $<$<BOOL:${LIQUEFY_OPENMP}>:OpenMP::OpenMP_CXX>)
+liquefy_add_plugin(NAME dem2d SOURCES solid/dem2d/dem2d.cpp LIBS Threads::Threads)
+# sqrt without the errno branch (its argument is a squared distance, never negative): same bits
+target_compile_options(liquefy_plugin_dem2d PRIVATE -fno-math-errno)
 liquefy_add_plugin(NAME linear-spring-dashpot SOURCES contact/linear-spring-dashpot/linear_spring_dashpot.cpp)
 liquefy_add_plugin(NAME hertz-mindlin SOURCES contact/hertz-mindlin/hertz_mindlin.cpp)
 liquefy_add_plugin(NAME hpp SOURCES fluid/hpp/hpp.cpp LIBS liquefy_fluid)

@@ -200,3 +200,101 @@ TEST_CASE("periodic crossing and rebuilds: same trajectory as without them", "[d
     CHECK(ya[k] == Approx(yb[k]).margin(1e-9));
   }
 }
+
+TEST_CASE("thread count is not physics: 1, 2 and 3 threads give the same bits", "[dem][threads]") {
+  // A stack of 400 grains (two sizes) on a wall row, stirred for 3000 steps: contacts made
+  // and broken, list rebuilds, sliding. Each grain's force is the same sum in the
+  // same order whatever the thread count (dem2d's pull), so every state value must be equal bit
+  // for bit — positions, velocities, spins, forces — for laws with and without torques, sorted
+  // or not (the unsorted list takes the even slot split).
+  auto run = [](const std::string& law, const std::map<std::string, std::string>& law_kv,
+                const std::string& threads, const std::string& sort) {
+    DemRig rig(law, law_kv, {{"threads", threads}, {"sort", sort}, {"skin", "2e-4"}});
+    World& w = rig.w;
+    w.width = 0.2;
+    w.gravity = -9.81;
+    for (int k = 0; k < 50; ++k) w.add_grain(GrainKind::Wall, 0.002 + 0.004 * k, 0.0, 0.002, 2640);
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> u(-0.1, 0.1);
+    for (int k = 0; k < 400; ++k) {  // 8 stacked rings of 50 touching grains, every 7th larger
+      const double r = k % 7 ? 0.002 : 0.00201;
+      auto i = w.add_grain(GrainKind::Free, 0.004 * (k % 50) + 0.002, 0.004 * (1 + k / 50), r, 2640);
+      w.vx[i] = u(rng);
+      w.vy[i] = u(rng);
+      w.omega[i] = 100 * u(rng);
+    }
+    rig.dt = 2e-6;  // soft contacts (k_n = 1e5 N/m: t_c ~ 1 ms) so that many touch at any time
+    rig.setup();
+    for (int k = 0; k < 3000; ++k) rig.step();
+    std::size_t contacts = 0;
+    for (const auto& b : rig.solid->contacts()) contacts += b.n;
+    return std::tuple{w, rig.solid->stats().rebuilds, contacts};
+  };
+  for (const auto& [law, kv] : std::vector<std::pair<std::string, std::map<std::string, std::string>>>{
+           {"linear-spring-dashpot", {{"kn", "1e5"}, {"ks", "2.64e5"}, {"gamma", "200"}}},
+           {"rolling-resistance", {{"kn", "1e5"}, {"ks", "2.64e5"}, {"gamma", "200"}, {"mu_r", "0.1"}}}})
+    for (const std::string sort : {"true", "false"}) {
+      auto [w1, r1, c1] = run(law, kv, "1", sort);
+      INFO(law << ", sort " << sort << ": " << r1 << " rebuilds, " << c1 << " contacts at the end");
+      CHECK(r1 > 3);
+      CHECK(c1 > 50);
+      for (const std::string threads : {"2", "3"}) {
+        auto [wt, rt, ct] = run(law, kv, threads, sort);
+        INFO(threads << " threads");
+        CHECK(rt == r1);
+        CHECK(ct == c1);
+        CHECK(wt.id == w1.id);
+        CHECK(wt.x == w1.x);
+        CHECK(wt.y == w1.y);
+        CHECK(wt.vx == w1.vx);
+        CHECK(wt.vy == w1.vy);
+        CHECK(wt.omega == w1.omega);
+        CHECK(wt.theta == w1.theta);
+        CHECK(wt.fx == w1.fx);
+        CHECK(wt.fy == w1.fy);
+        CHECK(wt.tq == w1.tq);
+      }
+    }
+}
+
+TEST_CASE("[solid] threads: a number or auto, anything else refused by name", "[dem][threads]") {
+  CHECK_NOTHROW(make<SolidModel>("dem2d", {{"threads", "auto"}}));
+  CHECK_NOTHROW(make<SolidModel>("dem2d", {{"threads", "4"}}));
+  for (const std::string bad : {"0", "-1", "2.5", "two", "", "257", "99999999999"})
+    CHECK_THROWS_WITH(make<SolidModel>("dem2d", {{"threads", bad}}),
+                      Catch::Contains("threads") && Catch::Contains("auto"));
+}
+
+TEST_CASE("threads = auto: switching between one thread and the team keeps the bits", "[dem][threads]") {
+  // 2100 free grains: auto gives a team of two on a machine with two CPUs, and its timing trial
+  // (steps 0-575 of every 50 000) runs the team, then one thread, then the faster: every switch
+  // must leave the trajectory as one thread computes it.
+  auto run = [](const std::string& threads) {
+    DemRig rig("linear-spring-dashpot", {{"kn", "1e5"}, {"ks", "2.64e5"}, {"gamma", "200"}},
+               {{"threads", threads}, {"skin", "2e-4"}});
+    World& w = rig.w;
+    w.width = 0.4;
+    w.gravity = -9.81;
+    for (int k = 0; k < 100; ++k) w.add_grain(GrainKind::Wall, 0.002 + 0.004 * k, 0.0, 0.002, 2640);
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> u(-0.1, 0.1);
+    for (int k = 0; k < 2100; ++k) {
+      auto i = w.add_grain(GrainKind::Free, 0.004 * (k % 100) + 0.002, 0.004 * (1 + k / 100),
+                           k % 7 ? 0.002 : 0.00201, 2640);
+      w.vx[i] = u(rng);
+      w.vy[i] = u(rng);
+    }
+    rig.dt = 2e-6;
+    rig.setup();
+    for (int k = 0; k < 700; ++k) rig.step();
+    return w;
+  };
+  const World a = run("1"), b = run("auto");
+  CHECK(b.id == a.id);
+  CHECK(b.x == a.x);
+  CHECK(b.y == a.y);
+  CHECK(b.vx == a.vx);
+  CHECK(b.vy == a.vy);
+  CHECK(b.omega == a.omega);
+  CHECK(b.fx == a.fx);
+}

@@ -94,6 +94,7 @@ void record_end(const Simulation::Impl& I, const CheckFigures& F, const RunTimes
   summary.set("performance.neighbour_rebuilds", static_cast<long long>(t.after.rebuilds - t.before.rebuilds));
   summary.set("performance.contacts_at_end", static_cast<long long>(t.after.contacts));
   summary.set("performance.list_pairs_at_end", static_cast<long long>(t.after.pairs));
+  summary.set("performance.solid_threads_at_end", static_cast<long long>(t.after.threads));
 }
 
 Summary run_scenario(const RunRequest& req, const PluginRegistry& registry) {

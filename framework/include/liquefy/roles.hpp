@@ -57,6 +57,7 @@ struct SolidStats {
   std::size_t pairs = 0;      // neighbour-list entries
   std::size_t contacts = 0;   // touching pairs at the last force evaluation
   std::size_t rebuilds = 0;   // neighbour-list rebuilds so far
+  std::size_t threads = 1;    // threads the solid's loops use now
   double time_neighbours = 0, time_forces = 0, time_integrate = 0;  // accumulated wall time [s]
 };
 

@@ -9,8 +9,9 @@
 // stores its periodic image shift, so the inner loop has no branch on the boundary. Contact
 // history lives beside the list entry and is carried across rebuilds by the pair's grain ids.
 // Forces: one pass builds a batch of touching pairs (per thread), the contact law is called
-// once per batch, a second pass scatters forces. Threads use private force buffers reduced
-// after the pair loop.
+// once per batch, a second pass applies the forces: pushed onto both grains of each contact
+// with one thread; with several, written by list slot and pulled by each grain in slot order,
+// the same sums in the same order (results independent of the thread count, no force buffers).
 //
 // Damping velocity: the forces of step n+1 are computed after the drift, when the velocities
 // are those of the half step n+1/2, so a velocity-dependent force (the normal dashpot) lags by
@@ -20,18 +21,25 @@
 // order); the tangential velocity stays the half step's, whose dt-multiple is the exact
 // tangential displacement of the step (the incremental spring needs that, not v_{n+1}).
 //
-// Parameters: skin [m], threads, sort (reorder by cell at rebuilds), damping_velocity.
+// Parameters: skin [m], threads (a number or auto), sort (reorder by cell at rebuilds),
+// damping_velocity.
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <numeric>
+#include <thread>
 
 #include "liquefy/error.hpp"
 #include "liquefy/plugin.hpp"
+#include "team.hpp"
 
-#ifdef _OPENMP
-#include <omp.h>
+#ifdef __linux__
+#include <sched.h>
 #endif
 
 namespace liquefy {
@@ -74,31 +82,136 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
+// [solid] threads: a count, or `auto` (0 here).
+int parse_threads(const Params& p) {
+  const std::string v = p.string("threads");
+  if (v == "auto") return 0;
+  int n = 0;
+  try {
+    std::size_t used = 0;
+    n = std::stoi(v, &used);
+    if (used != v.size()) n = 0;
+  } catch (const std::exception&) {
+    n = 0;
+  }
+  if (n < 1 || n > 256) p.fail("threads", "expected `auto` or a whole number from 1 to 256, got '" + v + "'");
+  return n;
+}
+
+// Below this many free grains per thread a second thread costs more in synchronisation (a
+// barrier and three fork/joins per step) than it saves (docs/performance.md, "Threads").
+constexpr std::size_t kGrainsPerThread = 1000;
+
+// The CPUs this process may run on (its affinity mask: taskset, Slurm's --cpus-per-task).
+int available_cpus() {
+#ifdef __linux__
+  cpu_set_t set;
+  if (sched_getaffinity(0, sizeof set, &set) == 0) return std::max(1, CPU_COUNT(&set));
+#endif
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
+
+int auto_threads(std::size_t free_grains) {
+  const auto by_size = static_cast<int>(std::max<std::size_t>(1, free_grains / kGrainsPerThread));
+  return std::max(1, std::min(available_cpus(), by_size));
+}
+
+// The kick (and drift) of grains [g0, g1): straight-line code over arrays that GCC vectorises.
+// The arrays are restrict-qualified parameters (GCC honours restrict on parameters, not on
+// local copies: with locals it gave up on the loop, too many possible overlaps to check; and
+// once inlined or cloned for constants it forgets them again, hence noinline, noclone). Two
+// builds of it: x86-64's baseline (SSE2, 2 doubles a vector) and AVX2 (4), chosen once at run
+// time; neither contracts a*b+c into an FMA, so both give the same bits.
+#define LIQUEFY_KICK_PARAMS                                                                       \
+  std::size_t g0, std::size_t g1, double h, double dt, double g, double c, double lim2,          \
+      double *__restrict x, double *__restrict y, double *__restrict th, double *__restrict vx, \
+      double *__restrict vy, double *__restrict om, double *__restrict fx,                      \
+      double *__restrict fy, double *__restrict tq, double *__restrict dvx,                     \
+      double *__restrict dvy, const double *__restrict ex, const double *__restrict ey,         \
+      const double *__restrict im, const double *__restrict iI,                                 \
+      const double *__restrict mass_mask, const double *__restrict x0,                          \
+      const double *__restrict y0
+#define LIQUEFY_KICK_BODY                                                                         \
+  double moved = 0; /* a count, in a double: GCC 12 vectorises neither an | nor an int count */ \
+  for (std::size_t i = g0; i < g1; ++i) {                                                       \
+    const double mask = mass_mask[i];                                                           \
+    const double ux = vx[i] + h * ((fx[i] + ex[i]) * im[i] - mask * c * vx[i]);                 \
+    const double uy = vy[i] + h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * vy[i]));           \
+    const double uo = om[i] + h * (tq[i] * iI[i] - mask * c * om[i]);                           \
+    if constexpr (Extrapolate) { /* the half kick, kept: v_{n+1} ~ v_{n+1/2} + (dt/2) a_n */    \
+      dvx[i] = ux - vx[i];                                                                      \
+      dvy[i] = uy - vy[i];                                                                      \
+    }                                                                                           \
+    vx[i] = ux;                                                                                 \
+    vy[i] = uy;                                                                                 \
+    om[i] = uo;                                                                                 \
+    if constexpr (Drift) {                                                                      \
+      fx[i] = 0.0;                                                                              \
+      fy[i] = 0.0;                                                                              \
+      tq[i] = 0.0;                                                                              \
+      const double xn = x[i] + dt * ux, yn = y[i] + dt * uy;                                    \
+      x[i] = xn;                                                                                \
+      y[i] = yn;                                                                                \
+      th[i] += dt * uo;                                                                         \
+      const double ddx = xn - x0[i], ddy = yn - y0[i];                                          \
+      moved += ddx * ddx + ddy * ddy > lim2 ? 1.0 : 0.0;                                        \
+    }                                                                                           \
+  }                                                                                             \
+  return moved;
+
+template <bool Drift, bool Extrapolate>
+__attribute__((noinline, noclone)) double kick_baseline(LIQUEFY_KICK_PARAMS) {
+  LIQUEFY_KICK_BODY
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+template <bool Drift, bool Extrapolate>
+__attribute__((noinline, noclone, target("avx2"))) double kick_avx2(LIQUEFY_KICK_PARAMS) {
+  LIQUEFY_KICK_BODY
+}
+const bool kHasAvx2 = [] {
+  __builtin_cpu_init();  // (this runs as the library's static initialiser)
+  return __builtin_cpu_supports("avx2") != 0;
+}();
+#endif
+
+template <bool Drift, bool Extrapolate, class... A>
+double kick_range(A... a) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (kHasAvx2) return kick_avx2<Drift, Extrapolate>(a...);
+#endif
+  return kick_baseline<Drift, Extrapolate>(a...);
+}
+#undef LIQUEFY_KICK_BODY
+#undef LIQUEFY_KICK_PARAMS
+
 class Dem2d final : public SolidModel {
  public:
   explicit Dem2d(const Params& p)
-      : skin_(p.real("skin")), threads_(static_cast<int>(p.integer("threads"))),
-        sort_(p.boolean("sort")), extrapolate_(p.string("damping_velocity") == "extrapolated") {
-#ifndef _OPENMP
-    if (threads_ > 1) p.fail("threads", "this build has no OpenMP; only 1 thread is available");
-#endif
-  }
+      : skin_(p.real("skin")), threads_(parse_threads(p)), sort_(p.boolean("sort")),
+        extrapolate_(p.string("damping_velocity") == "extrapolated") {}
 
   void setup(World& w, const ContactLaw& law) override {
     law_ = &law;
     nh_ = law.history_size();
     needs_ = law.needs();
     if (w.size() == 0) throw Error("[solid] dem2d: the world holds no grains");
-    batches_.assign(static_cast<std::size_t>(threads_), ContactBatch{});
-    tbuf_.assign(static_cast<std::size_t>(threads_), {});
+    team_size_ = threads_ > 0 ? threads_ : auto_threads(w.count(GrainKind::Free));
+    nt_ = team_size_;
+    adaptive_ = threads_ == 0 && team_size_ > 1;
+    batches_.assign(static_cast<std::size_t>(team_size_), ContactBatch{});
+    if (team_size_ > 1) team_ = std::make_unique<Team>(team_size_, available_cpus());
+    share_.assign(static_cast<std::size_t>(team_size_), 1.0 / team_size_);
+    busy_.assign(static_cast<std::size_t>(team_size_), Busy{});
     build(w);
   }
 
   // Half kick, drift and the displacement check fused in one pass; the contact forces are
   // zeroed on the way (the next compute_forces accumulates into them).
   void first_half(World& w, double dt) override {
+    adapt();
     auto t0 = Clock::now();
-    moved2_ = integrate<true>(w, dt);  // walls move again in the driver: see compute_forces
+    moved_ = integrate<true>(w, dt);  // walls move again in the driver: see compute_forces
     forces_zeroed_ = true;
     stats_.time_integrate += seconds_since(t0);
   }
@@ -109,58 +222,58 @@ class Dem2d final : public SolidModel {
     stats_.time_integrate += seconds_since(t0);
   }
 
+  // One thread: gather, the law's batch call, and a push of each contact's force onto its two
+  // grains in list order. Several threads: each gathers and computes its share of the list
+  // (contiguous slots), writes its contacts' forces into per-slot arrays, and after one barrier
+  // each thread pulls, for its own grains, the forces of their list slots in slot order — the
+  // same additions in the same order as the one-thread push, so the result does not depend on
+  // the thread count (bit for bit), and no thread needs a full-size force buffer.
   void compute_forces(World& w, double dt) override {
     auto t0 = Clock::now();
-    double m2 = moved2_;
+    bool moved = moved_;
+    const double lim2 = 0.25 * skin_ * skin_;
     for (std::uint32_t i : walls_) {
       const double ddx = w.x[i] - x0_[i], ddy = w.y[i] - y0_[i];
-      m2 = std::max(m2, ddx * ddx + ddy * ddy);
+      moved = moved || ddx * ddx + ddy * ddy > lim2;
     }
-    if (m2 > 0.25 * skin_ * skin_ || w.size() != x0_.size()) build(w);
+    if (moved || w.size() != x0_.size()) build(w);
     auto t1 = Clock::now();
     stats_.time_neighbours += std::chrono::duration<double>(t1 - t0).count();
 
-    const std::size_t n = w.size(), np = pi_.size();
-    const int nt = threads_;
-#pragma omp parallel num_threads(nt) if (nt > 1)
-    {
-#ifdef _OPENMP
-      const int t = omp_get_thread_num();
-#else
-      const int t = 0;
-#endif
-      const std::size_t k0 = np * static_cast<std::size_t>(t) / static_cast<std::size_t>(nt);
-      const std::size_t k1 = np * static_cast<std::size_t>(t + 1) / static_cast<std::size_t>(nt);
-      ContactBatch& b = batches_[static_cast<std::size_t>(t)];
-      gather(w, b, k0, k1);
-      b.step.dt = dt;
-      b.step.friction = law_->friction() * w.friction_scale;
-      if (needs_.torque) {
-        std::fill_n(b.torque_i.begin(), b.n, 0.0);
-        std::fill_n(b.torque_j.begin(), b.n, 0.0);
+    const double friction = law_->friction() * w.friction_scale;
+    if (nt_ == 1) {
+      ContactBatch& b = batches_[0];
+      contacts_of(w, b, 0, pi_.size(), dt, friction);
+      if (!forces_zeroed_) {
+        std::fill(w.fx.begin(), w.fx.end(), 0.0);
+        std::fill(w.fy.begin(), w.fy.end(), 0.0);
+        std::fill(w.tq.begin(), w.tq.end(), 0.0);
       }
-      law_->compute(b, 0, b.n);
-      if (t == 0) {
-        if (!forces_zeroed_) {
-          std::fill(w.fx.begin(), w.fx.end(), 0.0);
-          std::fill(w.fy.begin(), w.fy.end(), 0.0);
-          std::fill(w.tq.begin(), w.tq.end(), 0.0);
+      push(w, b, needs_.torque);
+      for (std::size_t t = 1; t < batches_.size(); ++t) batches_[t].n = 0;  // (after a switch)
+    } else {
+      rebalance();
+      std::exception_ptr failed;  // a law that throws on one thread must not leave the other at the barrier
+      std::mutex failed_mutex;
+      team_->run([&](int ti) {
+        const auto t = static_cast<std::size_t>(ti);
+        ContactBatch& b = batches_[t];
+        const std::size_t k0 = slot_split_[t], k1 = slot_split_[t + 1];
+        auto t_start = Clock::now();
+        try {
+          contacts_of(w, b, k0, k1, dt, friction);
+          to_slots(b, k0, k1);
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(failed_mutex);
+          if (!failed) failed = std::current_exception();
         }
-        scatter(w, b, w.fx.data(), w.fy.data(), w.tq.data(), needs_.torque);
-      } else {
-        auto& buf = tbuf_[static_cast<std::size_t>(t)];
-        buf.assign(3 * n, 0.0);
-        scatter(w, b, buf.data(), buf.data() + n, buf.data() + 2 * n, needs_.torque);
-      }
-#pragma omp barrier
-#pragma omp for schedule(static)
-      for (std::size_t i = 0; i < n; ++i)
-        for (int s = 1; s < nt; ++s) {
-          const double* buf = tbuf_[static_cast<std::size_t>(s)].data();
-          w.fx[i] += buf[i];
-          w.fy[i] += buf[n + i];
-          w.tq[i] += buf[2 * n + i];
-        }
+        busy_[t].seconds += seconds_since(t_start);
+        team_->barrier();
+        t_start = Clock::now();
+        if (!failed) pull(w, grain_split_[t], grain_split_[t + 1]);
+        busy_[t].seconds += seconds_since(t_start);
+      });
+      if (failed) std::rethrow_exception(failed);
     }
     forces_zeroed_ = false;
     std::size_t c = 0;
@@ -172,6 +285,7 @@ class Dem2d final : public SolidModel {
   SolidStats stats() const override {
     SolidStats s = stats_;
     s.pairs = pi_.size();
+    s.threads = static_cast<std::size_t>(nt_);
     return s;
   }
   const std::vector<ContactBatch>& contacts() const override { return batches_; }
@@ -214,61 +328,51 @@ class Dem2d final : public SolidModel {
  private:
   // Half kick v += (dt/2) a, omega += (dt/2) alpha with a = (F_contact + F_ext)/m + g - c v
   // (walls: inv_m = 0, no gravity, no damping). Drift: then x += dt v, theta += dt omega, the
-  // force arrays are zeroed and the largest squared displacement since the last list build is
-  // returned. One source, two loops (a template, so the branch is resolved at compile time).
+  // force arrays are zeroed, and whether some grain has moved more than half the skin since the
+  // last list build is returned. One source, three loops (templates: the branches are resolved
+  // at compile time and the loop body is straight-line code the compiler vectorises).
   template <bool Drift>
-  double integrate(World& w, double dt) {
+  bool integrate(World& w, double dt) {
     const std::size_t n = w.size();
     if (Drift && extrapolate_) {
       dvx_.resize(n);
       dvy_.resize(n);
     }
-    double* __restrict dvx = Drift && extrapolate_ ? dvx_.data() : nullptr;
-    double* __restrict dvy = Drift && extrapolate_ ? dvy_.data() : nullptr;
-    const double h = 0.5 * dt, g = w.gravity, c = w.viscous_damping;
-    double* __restrict x = w.x.data();
-    double* __restrict y = w.y.data();
-    double* __restrict th = w.theta.data();
-    double* __restrict vx = w.vx.data();
-    double* __restrict vy = w.vy.data();
-    double* __restrict om = w.omega.data();
-    double* __restrict fx = w.fx.data();
-    double* __restrict fy = w.fy.data();
-    double* __restrict tq = w.tq.data();
-    const double* __restrict ex = w.fx_ext.data();
-    const double* __restrict ey = w.fy_ext.data();
-    const double* __restrict im = w.inv_m.data();
-    const double* __restrict iI = w.inv_I.data();
-    const double* __restrict x0 = x0_.data();
-    const double* __restrict y0 = y0_.data();
-    double dmax2 = 0;
-#pragma omp parallel for num_threads(threads_) if (threads_ > 1) reduction(max : dmax2) schedule(static)
-    for (std::size_t i = 0; i < n; ++i) {
-      const double mask = im[i] > 0.0 ? 1.0 : 0.0;
-      const double ux = vx[i] + h * ((fx[i] + ex[i]) * im[i] - mask * c * vx[i]);
-      const double uy = vy[i] + h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * vy[i]));
-      const double uo = om[i] + h * (tq[i] * iI[i] - mask * c * om[i]);
-      if constexpr (Drift) {
-        if (dvx) {  // the half kick, kept: v_{n+1} ~ v_{n+1/2} + (dt/2) a_n
-          dvx[i] = ux - vx[i];
-          dvy[i] = uy - vy[i];
-        }
-      }
-      vx[i] = ux;
-      vy[i] = uy;
-      om[i] = uo;
-      if constexpr (Drift) {
-        fx[i] = 0.0;
-        fy[i] = 0.0;
-        tq[i] = 0.0;
-        x[i] += dt * ux;
-        y[i] += dt * uy;
-        th[i] += dt * uo;
-        const double ddx = x[i] - x0[i], ddy = y[i] - y0[i];
-        dmax2 = std::max(dmax2, ddx * ddx + ddy * ddy);
-      }
+    auto range = [&](std::size_t g0, std::size_t g1) {
+      if (!Drift) return kick<false, false>(w, dt, g0, g1);
+      return extrapolate_ ? kick<true, true>(w, dt, g0, g1) : kick<true, false>(w, dt, g0, g1);
+    };
+    if (nt_ == 1) return range(0, n);
+    std::atomic<int> moved{0};
+    team_->run([&](int ti) {
+      const auto t = static_cast<std::size_t>(ti);
+      const auto t_start = Clock::now();
+      if (range(grain_split_[t], grain_split_[t + 1])) moved.store(1, std::memory_order_relaxed);
+      busy_[t].seconds += seconds_since(t_start);
+    });
+    return moved != 0;
+  }
+
+  template <bool Drift, bool Extrapolate>
+  bool kick(World& w, double dt, std::size_t g0, std::size_t g1) {
+    return kick_range<Drift, Extrapolate>(
+        g0, g1, 0.5 * dt, dt, w.gravity, w.viscous_damping, 0.25 * skin_ * skin_, w.x.data(),
+        w.y.data(), w.theta.data(), w.vx.data(), w.vy.data(), w.omega.data(), w.fx.data(),
+        w.fy.data(), w.tq.data(), dvx_.data(), dvy_.data(), w.fx_ext.data(), w.fy_ext.data(),
+        w.inv_m.data(), w.inv_I.data(), free_.data(), x0_.data(), y0_.data()) > 0;
+  }
+
+  // The batch of slots [k0, k1) with the step context, the law called once on it.
+  void contacts_of(const World& w, ContactBatch& b, std::size_t k0, std::size_t k1, double dt,
+                   double friction) {
+    gather(w, b, k0, k1);
+    b.step.dt = dt;
+    b.step.friction = friction;
+    if (needs_.torque) {
+      std::fill_n(b.torque_i.begin(), b.n, 0.0);
+      std::fill_n(b.torque_j.begin(), b.n, 0.0);
     }
-    return dmax2;
+    law_->compute(b, 0, b.n);
   }
 
   // Touching pairs of list slots [k0, k1) into the batch; history of separated pairs reset.
@@ -328,12 +432,21 @@ class Dem2d final : public SolidModel {
     }
   }
 
-  static void scatter(const World& w, const ContactBatch& b, double* __restrict fx,
-                      double* __restrict fy, double* __restrict tq, bool torques) {
+  // The forces of the batch onto its grains, contact by contact (one thread).
+  static void push(World& w, const ContactBatch& b, bool torques) {
+    double* __restrict fx = w.fx.data();
+    double* __restrict fy = w.fy.data();
+    double* __restrict tq = w.tq.data();
     const double* __restrict r = w.r.data();
+    const std::uint32_t* __restrict bi = b.i.data();
+    const std::uint32_t* __restrict bj = b.j.data();
+    const double* __restrict bfn = b.fn.data();
+    const double* __restrict bft = b.ft.data();
+    const double* __restrict bnx = b.nx.data();
+    const double* __restrict bny = b.ny.data();
     for (std::size_t c = 0; c < b.n; ++c) {
-      const std::uint32_t i = b.i[c], j = b.j[c];
-      const double fn = b.fn[c], ft = b.ft[c], nx = b.nx[c], ny = b.ny[c];
+      const std::uint32_t i = bi[c], j = bj[c];
+      const double fn = bfn[c], ft = bft[c], nx = bnx[c], ny = bny[c];
       const double Fx = -fn * nx - ft * ny, Fy = -fn * ny + ft * nx;
       fx[i] += Fx; fy[i] += Fy; fx[j] -= Fx; fy[j] -= Fy;
       tq[i] += r[i] * ft;
@@ -341,9 +454,134 @@ class Dem2d final : public SolidModel {
     }
     if (torques)
       for (std::size_t c = 0; c < b.n; ++c) {
-        tq[b.i[c]] += b.torque_i[c];
-        tq[b.j[c]] += b.torque_j[c];
+        tq[bi[c]] += b.torque_i[c];
+        tq[bj[c]] += b.torque_j[c];
       }
+  }
+
+  // The batch's forces by list slot (0 for the slots of [k0, k1) that do not touch).
+  void to_slots(const ContactBatch& b, std::size_t k0, std::size_t k1) {
+    std::fill(slot_fx_.begin() + static_cast<long>(k0), slot_fx_.begin() + static_cast<long>(k1), 0.0);
+    std::fill(slot_fy_.begin() + static_cast<long>(k0), slot_fy_.begin() + static_cast<long>(k1), 0.0);
+    std::fill(slot_ft_.begin() + static_cast<long>(k0), slot_ft_.begin() + static_cast<long>(k1), 0.0);
+    double* __restrict sfx = slot_fx_.data();
+    double* __restrict sfy = slot_fy_.data();
+    double* __restrict sft = slot_ft_.data();
+    for (std::size_t c = 0; c < b.n; ++c) {
+      const std::size_t k = b.pair[c];
+      const double fn = b.fn[c], ft = b.ft[c], nx = b.nx[c], ny = b.ny[c];
+      sfx[k] = -fn * nx - ft * ny;
+      sfy[k] = -fn * ny + ft * nx;
+      sft[k] = ft;
+    }
+    if (needs_.torque) {
+      std::fill(slot_ti_.begin() + static_cast<long>(k0), slot_ti_.begin() + static_cast<long>(k1), 0.0);
+      std::fill(slot_tj_.begin() + static_cast<long>(k0), slot_tj_.begin() + static_cast<long>(k1), 0.0);
+      for (std::size_t c = 0; c < b.n; ++c) {
+        slot_ti_[b.pair[c]] = b.torque_i[c];
+        slot_tj_[b.pair[c]] = b.torque_j[c];
+      }
+    }
+  }
+
+  // Grains [g0, g1) sum their slots' forces in slot order (the grain is the slot's i: +F, its
+  // j: -F): the push's additions, in the push's order.
+  void pull(World& w, std::size_t g0, std::size_t g1) const {
+    double* __restrict fx = w.fx.data();
+    double* __restrict fy = w.fy.data();
+    double* __restrict tq = w.tq.data();
+    const double* __restrict r = w.r.data();
+    const double* __restrict sfx = slot_fx_.data();
+    const double* __restrict sfy = slot_fy_.data();
+    const double* __restrict sft = slot_ft_.data();
+    const std::uint32_t* __restrict adj = adj_.data();
+    const std::uint32_t* __restrict off = adj_off_.data();
+    for (std::size_t i = g0; i < g1; ++i) {
+      double ax = 0.0, ay = 0.0, at = 0.0;
+      const double ri = r[i];
+      for (std::uint32_t e = off[i]; e < off[i + 1]; ++e) {
+        const std::uint32_t k = adj[e] >> 1;
+        const double s = (adj[e] & 1u) ? -1.0 : 1.0;
+        ax += s * sfx[k];
+        ay += s * sfy[k];
+        at += ri * sft[k];
+      }
+      if (needs_.torque)
+        for (std::uint32_t e = off[i]; e < off[i + 1]; ++e) {
+          const std::uint32_t k = adj[e] >> 1;
+          at += (adj[e] & 1u) ? slot_tj_[k] : slot_ti_[k];
+        }
+      fx[i] = ax;
+      fy[i] = ay;
+      tq[i] = at;
+    }
+  }
+
+  // `threads = auto`: results do not depend on the thread count, so the count may follow the
+  // machine. Every kRetrial steps, kTrial steps with the team and kTrial with one thread are
+  // timed (the solid's own time, after kSettle steps of each) and the faster one kept: a second
+  // thread that does not pay (a small bed, a busy or slower second core) is dropped, and taken
+  // back when it pays again. The trial costs at most 2 (kSettle + kTrial) of kRetrial steps.
+  void adapt() {
+    if (!adaptive_) return;
+    const long s = adapt_step_++ % kRetrial;
+    const double now = stats_.time_forces + stats_.time_integrate;
+    if (s == 0) nt_ = team_size_;
+    else if (s == kSettle) adapt_mark_ = now;
+    else if (s == kSettle + kTrial) {
+      adapt_multi_ = now - adapt_mark_;
+      nt_ = 1;
+    } else if (s == 2 * kSettle + kTrial) adapt_mark_ = now;
+    else if (s == 2 * (kSettle + kTrial)) nt_ = adapt_multi_ < now - adapt_mark_ ? team_size_ : 1;
+  }
+  static constexpr long kSettle = 32, kTrial = 256, kRetrial = 50000;
+
+  // Per-thread ranges from the threads' shares of the work: a grain costs its list entries (the
+  // pull; its slots' gather and law on the thread owning its i) plus a constant (integration).
+  // Sorted grains make pi_ ascending: a thread then gathers the slots whose i it owns, and reads
+  // and writes mostly its own grains (cache lines stay on its core). Unsorted, an even split of
+  // the slots (correct either way: no result depends on the split).
+  void split() {
+    const std::size_t n = adj_off_.size() - 1, np = pi_.size();
+    const auto nt = static_cast<std::size_t>(team_size_);
+    const double per_grain = 2.0, total = 2.0 * static_cast<double>(np) + per_grain * static_cast<double>(n);
+    grain_split_.assign(nt + 1, n);
+    grain_split_[0] = 0;
+    std::size_t i = 0;
+    double cum = 0;
+    for (std::size_t t = 1; t < nt; ++t) {
+      cum += share_[t - 1];
+      const double target = total * cum;
+      while (i < n && 2.0 * adj_off_[i] + per_grain * static_cast<double>(i) < target) ++i;
+      grain_split_[t] = i;
+    }
+    const bool ascending = std::is_sorted(pi_.begin(), pi_.end());
+    slot_split_.assign(nt + 1, np);
+    for (std::size_t t = 0; t < nt; ++t)
+      slot_split_[t] = ascending ? static_cast<std::size_t>(std::lower_bound(pi_.begin(), pi_.end(), grain_split_[t]) - pi_.begin())
+                                 : np * t / nt;
+  }
+
+  // Cores of one machine need not be equally fast (on the project's 2-vCPU machine one ran at
+  // 45 % of the other's speed): every kBalanceSteps force evaluations the shares follow the
+  // threads' measured speeds (work done per second busy, waits excluded), half way at a time.
+  void rebalance() {
+    if (++balance_count_ < kBalanceSteps) return;
+    balance_count_ = 0;
+    const auto nt = static_cast<std::size_t>(team_size_);
+    std::vector<double> speed(nt);
+    double sum = 0;
+    for (std::size_t t = 0; t < nt; ++t) {
+      const double busy = busy_[t].seconds;
+      if (!(busy > 0)) return;
+      speed[t] = share_[t] / busy;
+      sum += speed[t];
+    }
+    for (std::size_t t = 0; t < nt; ++t) {
+      share_[t] = 0.5 * share_[t] + 0.5 * speed[t] / sum;
+      busy_[t].seconds = 0;
+    }
+    split();
   }
 
   struct OldPair {
@@ -475,14 +713,50 @@ class Dem2d final : public SolidModel {
     x0_ = w.x;
     y0_ = w.y;
     walls_.clear();
-    for (std::size_t i = 0; i < n; ++i)
+    free_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
       if (w.kind[i] == GrainKind::Wall) walls_.push_back(static_cast<std::uint32_t>(i));
-    moved2_ = 0;
+      free_[i] = w.inv_m[i] > 0.0 ? 1.0 : 0.0;  // gravity and damping act on grains with a mass
+    }
+    moved_ = false;
+    // 7. threads: contiguous slot ranges; grain ranges balanced by list entries; each grain's
+    //    slots in ascending order (the pull's addition order)
+    slot_split_.assign(static_cast<std::size_t>(team_size_) + 1, 0);
+    grain_split_.assign(static_cast<std::size_t>(team_size_) + 1, n);
+    grain_split_[0] = 0;
+    if (team_size_ > 1) {
+      const std::size_t np = pi_.size();
+      adj_off_.assign(n + 1, 0);
+      for (std::size_t k = 0; k < np; ++k) {
+        ++adj_off_[pi_[k] + 1];
+        ++adj_off_[pj_[k] + 1];
+      }
+      std::partial_sum(adj_off_.begin(), adj_off_.end(), adj_off_.begin());
+      adj_.resize(2 * np);
+      std::vector<std::uint32_t> fill(adj_off_.begin(), adj_off_.end() - 1);
+      for (std::size_t k = 0; k < np; ++k) {
+        adj_[fill[pi_[k]]++] = static_cast<std::uint32_t>(2 * k);
+        adj_[fill[pj_[k]]++] = static_cast<std::uint32_t>(2 * k + 1);
+      }
+      split();
+      slot_fx_.resize(np);
+      slot_fy_.resize(np);
+      slot_ft_.resize(np);
+      if (needs_.torque) {
+        slot_ti_.resize(np);
+        slot_tj_.resize(np);
+      }
+    }
     ++stats_.rebuilds;
   }
 
   double skin_;
-  int threads_;
+  int threads_;         // as asked (0: automatic)
+  int team_size_ = 1;   // threads available to the loops
+  int nt_ = 1;          // in use now: team_size_ or 1
+  bool adaptive_ = false;  // automatic: choose between 1 and team_size_ by measuring
+  long adapt_step_ = 0;
+  double adapt_mark_ = 0, adapt_multi_ = 0;
   bool sort_;
   bool extrapolate_;
   std::vector<double> dvx_, dvy_;  // the last half kick per grain (extrapolated damping velocity)
@@ -490,18 +764,33 @@ class Dem2d final : public SolidModel {
   int nh_ = 0;
   std::vector<std::uint32_t> pi_, pj_, walls_;
   std::vector<double> shift_, meff_, reff_, hist_, x0_, y0_;  // per pair / per grain
+  std::vector<double> free_;  // per grain: 1 with a finite mass (gravity, damping), 0 for walls
   std::vector<ContactBatch> batches_;
   ContactNeeds needs_;
-  std::vector<std::vector<double>> tbuf_;
-  double moved2_ = 0;
+  // several threads: per-thread slot and grain ranges, each grain's slots (2 k + side), the
+  // contacts' forces by slot
+  std::vector<std::size_t> slot_split_{0, 0}, grain_split_{0, 0};
+  std::vector<double> share_;  // each thread's share of the work (sums to 1)
+  struct alignas(64) Busy {
+    double seconds = 0;
+  };
+  std::vector<Busy> busy_;  // per thread, since the last rebalance
+  static constexpr int kBalanceSteps = 64;
+  int balance_count_ = 0;
+  std::vector<std::uint32_t> adj_off_, adj_;
+  std::vector<double> slot_fx_, slot_fy_, slot_ft_, slot_ti_, slot_tj_;
+  bool moved_ = false;
   bool forces_zeroed_ = false;
+  std::unique_ptr<Team> team_;  // team_size_ > 1
   SolidStats stats_;
 };
 
 void declare(OptionSet& o) {
   o.real("skin", 1e-3, "m", "Verlet skin: list keeps pairs closer than r_i + r_j + skin",
          Range::positive())
-      .integer("threads", 1, "Threads for the force and integration loops", Range::between(1, 256))
+      .string("threads", "auto",
+              "Threads for the force and integration loops: a number, or auto (one per 1000 "
+              "free grains, at most the CPUs available); results do not depend on it")
       .boolean("sort", true, "Reorder grains by cell at every list rebuild (memory locality)")
       .string("damping_velocity", "half-step",
               "Normal relative velocity the contact law's damping sees: half-step (v at n+1/2, "
