@@ -216,10 +216,10 @@ std::map<std::string, ExprValue> params_of(const ResolvedScenario& s) {
   return out;
 }
 
-// Threads per cell. auto = one: the cores are filled with cells (-j), which scales perfectly,
-// while a second DEM thread bought 13 % on the paper layer and loses on small ones
-// (docs/performance.md), and oversubscribed OpenMP threads spin (a 1 s cell took 56 s with two
-// threads beside another process). Set [matrix] threads or --threads for a few large cells.
+// Threads per cell. auto = one: the cores are filled with cells (-j), which scales as far as the
+// machine's cores do, while a second DEM thread pays only on large beds (docs/performance.md,
+// "Threads"). Results do not depend on it. Set [matrix] threads or --threads for a few large
+// cells.
 int auto_threads(const Matrix& m, int) {
   if (m.threads != "auto") return std::stoi(m.threads);
   return 1;

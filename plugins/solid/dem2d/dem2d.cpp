@@ -201,8 +201,10 @@ class Dem2d final : public SolidModel {
     adaptive_ = threads_ == 0 && team_size_ > 1;
     batches_.assign(static_cast<std::size_t>(team_size_), ContactBatch{});
     if (team_size_ > 1) team_ = std::make_unique<Team>(team_size_, available_cpus());
-    share_.assign(static_cast<std::size_t>(team_size_), 1.0 / team_size_);
+    share_slots_.assign(static_cast<std::size_t>(team_size_), 1.0 / team_size_);
+    share_grains_ = share_slots_;
     busy_.assign(static_cast<std::size_t>(team_size_), Busy{});
+    written_.assign(static_cast<std::size_t>(team_size_), {});
     build(w);
   }
 
@@ -253,6 +255,7 @@ class Dem2d final : public SolidModel {
       for (std::size_t t = 1; t < batches_.size(); ++t) batches_[t].n = 0;  // (after a switch)
     } else {
       rebalance();
+      if (!slots_clean_) clear_slots();
       std::exception_ptr failed;  // a law that throws on one thread must not leave the other at the barrier
       std::mutex failed_mutex;
       team_->run([&](int ti) {
@@ -262,16 +265,16 @@ class Dem2d final : public SolidModel {
         auto t_start = Clock::now();
         try {
           contacts_of(w, b, k0, k1, dt, friction);
-          to_slots(b, k0, k1);
+          to_slots(b, t);
         } catch (...) {
           std::lock_guard<std::mutex> lock(failed_mutex);
           if (!failed) failed = std::current_exception();
         }
-        busy_[t].seconds += seconds_since(t_start);
+        busy_[t].slots += seconds_since(t_start);
         team_->barrier();
         t_start = Clock::now();
         if (!failed) pull(w, grain_split_[t], grain_split_[t + 1]);
-        busy_[t].seconds += seconds_since(t_start);
+        busy_[t].grains += seconds_since(t_start);
       });
       if (failed) std::rethrow_exception(failed);
     }
@@ -348,7 +351,7 @@ class Dem2d final : public SolidModel {
       const auto t = static_cast<std::size_t>(ti);
       const auto t_start = Clock::now();
       if (range(grain_split_[t], grain_split_[t + 1])) moved.store(1, std::memory_order_relaxed);
-      busy_[t].seconds += seconds_since(t_start);
+      busy_[t].grains += seconds_since(t_start);
     });
     return moved != 0;
   }
@@ -460,13 +463,24 @@ class Dem2d final : public SolidModel {
   }
 
   // The batch's forces by list slot (0 for the slots of [k0, k1) that do not touch).
-  void to_slots(const ContactBatch& b, std::size_t k0, std::size_t k1) {
-    std::fill(slot_fx_.begin() + static_cast<long>(k0), slot_fx_.begin() + static_cast<long>(k1), 0.0);
-    std::fill(slot_fy_.begin() + static_cast<long>(k0), slot_fy_.begin() + static_cast<long>(k1), 0.0);
-    std::fill(slot_ft_.begin() + static_cast<long>(k0), slot_ft_.begin() + static_cast<long>(k1), 0.0);
+  // Slots that held a contact at the last evaluation (those of this thread's range) are reset
+  // first: resetting only them, not the whole range, halves the stores (a slot touches in ~45 %
+  // of the list). A rebuild or a new split resets every slot once (clear_slots).
+  void to_slots(const ContactBatch& b, std::size_t t) {
     double* __restrict sfx = slot_fx_.data();
     double* __restrict sfy = slot_fy_.data();
     double* __restrict sft = slot_ft_.data();
+    auto& written = written_[t];
+    for (std::uint32_t k : written) {
+      sfx[k] = 0.0;
+      sfy[k] = 0.0;
+      sft[k] = 0.0;
+    }
+    if (needs_.torque)
+      for (std::uint32_t k : written) {
+        slot_ti_[k] = 0.0;
+        slot_tj_[k] = 0.0;
+      }
     for (std::size_t c = 0; c < b.n; ++c) {
       const std::size_t k = b.pair[c];
       const double fn = b.fn[c], ft = b.ft[c], nx = b.nx[c], ny = b.ny[c];
@@ -474,14 +488,22 @@ class Dem2d final : public SolidModel {
       sfy[k] = -fn * ny + ft * nx;
       sft[k] = ft;
     }
-    if (needs_.torque) {
-      std::fill(slot_ti_.begin() + static_cast<long>(k0), slot_ti_.begin() + static_cast<long>(k1), 0.0);
-      std::fill(slot_tj_.begin() + static_cast<long>(k0), slot_tj_.begin() + static_cast<long>(k1), 0.0);
+    if (needs_.torque)
       for (std::size_t c = 0; c < b.n; ++c) {
         slot_ti_[b.pair[c]] = b.torque_i[c];
         slot_tj_[b.pair[c]] = b.torque_j[c];
       }
-    }
+    written.assign(b.pair.begin(), b.pair.begin() + static_cast<long>(b.n));
+  }
+
+  void clear_slots() {
+    std::fill(slot_fx_.begin(), slot_fx_.end(), 0.0);
+    std::fill(slot_fy_.begin(), slot_fy_.end(), 0.0);
+    std::fill(slot_ft_.begin(), slot_ft_.end(), 0.0);
+    std::fill(slot_ti_.begin(), slot_ti_.end(), 0.0);
+    std::fill(slot_tj_.begin(), slot_tj_.end(), 0.0);
+    for (auto& wr : written_) wr.clear();
+    slots_clean_ = true;
   }
 
   // Grains [g0, g1) sum their slots' forces in slot order (the grain is the slot's i: +F, its
@@ -536,51 +558,53 @@ class Dem2d final : public SolidModel {
   }
   static constexpr long kSettle = 32, kTrial = 256, kRetrial = 50000;
 
-  // Per-thread ranges from the threads' shares of the work: a grain costs its list entries (the
-  // pull; its slots' gather and law on the thread owning its i) plus a constant (integration).
-  // Sorted grains make pi_ ascending: a thread then gathers the slots whose i it owns, and reads
-  // and writes mostly its own grains (cache lines stay on its core). Unsorted, an even split of
-  // the slots (correct either way: no result depends on the split).
+  // Per-thread ranges from the threads' shares of the work, one share for the slot phase
+  // (gather, law, slot writes: a slot costs the same wherever it is) and one for the grain
+  // phases (the pull and the integration: a grain costs its list entries plus a constant).
+  // With sorted grains pi_ ascends, so the two splits fall close together: a thread gathers
+  // mostly the slots of the grains it integrates (cache lines stay on its core). No result
+  // depends on the split.
   void split() {
     const std::size_t n = adj_off_.size() - 1, np = pi_.size();
     const auto nt = static_cast<std::size_t>(team_size_);
     const double per_grain = 2.0, total = 2.0 * static_cast<double>(np) + per_grain * static_cast<double>(n);
     grain_split_.assign(nt + 1, n);
-    grain_split_[0] = 0;
+    slot_split_.assign(nt + 1, np);
+    grain_split_[0] = slot_split_[0] = 0;
     std::size_t i = 0;
-    double cum = 0;
+    double cum_g = 0, cum_s = 0;
     for (std::size_t t = 1; t < nt; ++t) {
-      cum += share_[t - 1];
-      const double target = total * cum;
+      cum_g += share_grains_[t - 1];
+      cum_s += share_slots_[t - 1];
+      const double target = total * cum_g;
       while (i < n && 2.0 * adj_off_[i] + per_grain * static_cast<double>(i) < target) ++i;
       grain_split_[t] = i;
+      slot_split_[t] = std::min(np, static_cast<std::size_t>(std::llround(cum_s * static_cast<double>(np))));
     }
-    const bool ascending = std::is_sorted(pi_.begin(), pi_.end());
-    slot_split_.assign(nt + 1, np);
-    for (std::size_t t = 0; t < nt; ++t)
-      slot_split_[t] = ascending ? static_cast<std::size_t>(std::lower_bound(pi_.begin(), pi_.end(), grain_split_[t]) - pi_.begin())
-                                 : np * t / nt;
+    slots_clean_ = false;
   }
 
   // Cores of one machine need not be equally fast (on the project's 2-vCPU machine one ran at
-  // 45 % of the other's speed): every kBalanceSteps force evaluations the shares follow the
-  // threads' measured speeds (work done per second busy, waits excluded), half way at a time.
+  // 45 % of the other's speed): every kBalanceSteps force evaluations each phase's shares follow
+  // the threads' measured speeds in it (work done per second busy, waits excluded), half way.
   void rebalance() {
     if (++balance_count_ < kBalanceSteps) return;
     balance_count_ = 0;
-    const auto nt = static_cast<std::size_t>(team_size_);
-    std::vector<double> speed(nt);
-    double sum = 0;
-    for (std::size_t t = 0; t < nt; ++t) {
-      const double busy = busy_[t].seconds;
-      if (!(busy > 0)) return;
-      speed[t] = share_[t] / busy;
-      sum += speed[t];
-    }
-    for (std::size_t t = 0; t < nt; ++t) {
-      share_[t] = 0.5 * share_[t] + 0.5 * speed[t] / sum;
-      busy_[t].seconds = 0;
-    }
+    auto follow = [&](std::vector<double>& share, double Busy::*field) {
+      const auto nt = share.size();
+      std::vector<double> speed(nt);
+      double sum = 0;
+      for (std::size_t t = 0; t < nt; ++t) {
+        const double busy = busy_[t].*field;
+        if (!(busy > 0)) return;
+        speed[t] = share[t] / busy;
+        sum += speed[t];
+      }
+      for (std::size_t t = 0; t < nt; ++t) share[t] = 0.5 * share[t] + 0.5 * speed[t] / sum;
+    };
+    follow(share_slots_, &Busy::slots);
+    follow(share_grains_, &Busy::grains);
+    for (auto& b : busy_) b = Busy{};
     split();
   }
 
@@ -770,10 +794,12 @@ class Dem2d final : public SolidModel {
   // several threads: per-thread slot and grain ranges, each grain's slots (2 k + side), the
   // contacts' forces by slot
   std::vector<std::size_t> slot_split_{0, 0}, grain_split_{0, 0};
-  std::vector<double> share_;  // each thread's share of the work (sums to 1)
+  std::vector<double> share_slots_, share_grains_;  // each thread's share of a phase (sum 1)
   struct alignas(64) Busy {
-    double seconds = 0;
+    double slots = 0, grains = 0;  // seconds in each phase since the last rebalance
   };
+  std::vector<std::vector<std::uint32_t>> written_;  // per thread: slots written last time
+  bool slots_clean_ = false;
   std::vector<Busy> busy_;  // per thread, since the last rebalance
   static constexpr int kBalanceSteps = 64;
   int balance_count_ = 0;
