@@ -118,3 +118,9 @@ add_test(NAME fuzz_scenarios
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz-scenarios.py $<TARGET_FILE:liquefy>
           ${PROJECT_SOURCE_DIR}/scenarios/demo.ini ${PROJECT_BINARY_DIR}/fuzz --count 300 --seed 7
           --regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions.txt)
+
+# The DEM benchmarks (bench/), run tiny so that the commands docs/performance.md shows keep
+# working; their figures are not checked here (speed is measured by the benchmarks themselves).
+add_test(NAME bench_smoke
+  COMMAND sh -c "bench/dem-throughput --no-lammps --steps 300 --repeats 1 --threads 1,auto --out ${PROJECT_BINARY_DIR}/bench-smoke/throughput.json && bench/dem-scaling --steps 100 --repeats 1 --sizes demo,1,4 --threads auto --out ${PROJECT_BINARY_DIR}/bench-smoke/scaling.json --plot ${PROJECT_BINARY_DIR}/bench-smoke/scaling.png && test -s ${PROJECT_BINARY_DIR}/bench-smoke/scaling.png"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
