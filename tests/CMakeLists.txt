@@ -113,11 +113,12 @@ add_test(NAME docs_commands
 
 # The scenario fuzzer: a bounded, seeded sample of one-key mutations of the demo plus every
 # regression it ever found (tests/fuzz/regressions.txt); none may crash, exit 3, hang or give an
-# error naming no file or key.
+# error naming no file or key; the first 40 that check accepts also run 0.2 ms (a summary with a
+# status, whole CSV rows).
 add_test(NAME fuzz_scenarios
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz-scenarios.py $<TARGET_FILE:liquefy>
           ${PROJECT_SOURCE_DIR}/scenarios/demo.ini ${PROJECT_BINARY_DIR}/fuzz --count 300 --seed 7
-          --regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions.txt)
+          --regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions.txt --runs 40)
 
 # The DEM benchmarks (bench/), run tiny so that the commands docs/performance.md shows keep
 # working; their figures are not checked here (speed is measured by the benchmarks themselves).

@@ -75,7 +75,7 @@ def tool(cmd, where):
     if not os.access(path, os.X_OK):
         fails.append(f"{where}: {name} is not an executable tool")
         return
-    if name in ("tools/test", "tools/demo", "tools/build", "tools/setup-deps"):
+    if name in ("tools/test", "tools/test-asan", "tools/demo", "tools/build", "tools/setup-deps"):
         return  # what CI itself runs (.ci/run)
     h = subprocess.run([path, "--help"], capture_output=True, text=True)
     for o in options(cmd) - options(h.stdout):

@@ -3,6 +3,7 @@
 // the report.
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <sstream>
 
 #include "liquefy/error.hpp"
@@ -10,13 +11,35 @@
 
 namespace liquefy {
 
+namespace fs = std::filesystem;
+
 // Throughput assumed by `liquefy check` for its wall-time estimate: the single-thread figure
 // measured by bench/dem-throughput on the paper layer (4.27e7, docs/performance.md), rounded
 // down; fluid coupling adds ~20-30 % (docs/validation.md).
 static constexpr double kAssumedParticleStepsPerSecond = 4.0e7;
 
+// [run] save_packing names a file the run writes at its end: refused now, not after the run,
+// when it cannot be one. A relative name lands in the (new) run folder; an absolute one must
+// not exist yet and its folder must.
+static void check_save_packing(const Params& run) {
+  const std::string& sp = run.string("save_packing");
+  if (sp.empty()) return;
+  const fs::path p(sp);
+  const std::string name = p.filename().string();
+  if (name.empty() || name == "." || name == "..")
+    run.fail("save_packing", "'" + sp + "' names a folder, not a file");
+  if (p.is_absolute()) {
+    std::error_code ec;
+    if (fs::exists(p, ec))
+      run.fail("save_packing", "'" + sp + "' exists; the run would not overwrite it at its end");
+    if (!fs::is_directory(p.parent_path(), ec))
+      run.fail("save_packing", "'" + sp + "': the folder " + p.parent_path().string() + " does not exist");
+  }
+}
+
 void preflight(Simulation::Impl& I, CheckFigures& F) {
   const ResolvedScenario& s = I.scenario;
+  check_save_packing(I.run);
   // Derived figures and the cross-field rule on the time step, before anything is allocated.
   GrainEstimate est = I.init->estimate();
   F.free_grains = est.free;

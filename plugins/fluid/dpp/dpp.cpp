@@ -20,6 +20,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "liquefy/error.hpp"
 #include "liquefy/grid_fluid.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/plugin.hpp"
@@ -107,7 +108,13 @@ class Dpp final : public GridFluid {
       return;
     }
     solver_->set_source(source());
-    solver_->advance(t - dt, t);
+    try {
+      solver_->advance(t - dt, t);
+    } catch (const Error& e) {  // name what the user can change
+      throw Error(std::string("[fluid] dpp: ") + e.what() +
+                  " (the solver's controls: [fluid] rtol, atol, max_steps, every; a blow-up of the "
+                  "grains shows here first: `liquefy check` prints dt/t_c)");
+    }
     p_ = solver_->pressure();
   }
   bool drained() const override { return false; }
@@ -152,10 +159,11 @@ void declare(OptionSet& o) {
   GridFluid::declare_common(o);
   o.integer("every", 20, "Advance the fluid every n solid steps (coupling interval)",
             Range::at_least(1))
-      .real("rtol", 1e-3, "1", "CVODE relative tolerance", Range::positive())
-      .real("atol", 1.0, "Pa", "CVODE absolute tolerance (P' reaches ~ 3e3 Pa)", Range::positive())
+      .real("rtol", 1e-3, "1", "CVODE relative tolerance", Range::between(1e-14, 0.5))
+      .real("atol", 1.0, "Pa", "CVODE absolute tolerance (P' reaches ~ 3e3 Pa)", Range::between(1e-20, 1e20))
       .integer("max_steps", 5000, "CVODE steps allowed per coupling interval", Range::at_least(1))
-      .real("initial_pressure", 0.0, "Pa", "Uniform P' at t = 0 (verification runs)")
+      .real("initial_pressure", 0.0, "Pa", "Uniform P' at t = 0 (verification runs)",
+            Range::between(-1e8, 1e8))
       .string("integrator", "cvode",
               "cvode: implicit BDF with error control (default); euler: one explicit forward-Euler "
               "step per coupling interval, stable for D dt_c / h^2 <= 1/4",

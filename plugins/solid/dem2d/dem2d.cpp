@@ -557,6 +557,7 @@ class Dem2d final : public SolidModel {
     else if (s == 2 * (kSettle + kTrial)) nt_ = adapt_multi_ < now - adapt_mark_ ? team_size_ : 1;
   }
   static constexpr long kSettle = 32, kTrial = 256, kRetrial = 50000;
+  static constexpr double kMaxCellRows = 1e6;
 
   // Per-thread ranges from the threads' shares of the work, one share for the slot phase
   // (gather, law, slot writes: a slot costs the same wherever it is) and one for the grain
@@ -652,11 +653,18 @@ class Dem2d final : public SolidModel {
                   std::to_string(2 * reach) + " m); a grain would touch its own image");
     const std::size_t ncx = static_cast<std::size_t>(std::floor(L / reach));
     const double csx = L / static_cast<double>(ncx);
-    const std::size_t ncy = static_cast<std::size_t>(std::floor((ymax - ymin) / reach)) + 1;
+    // Rows of cells at least `reach` high; a bed blown up to 1e288 m (the run's guard stops it
+    // within 16 steps and names the grain) gets taller rows instead of 1e285 of them, and a
+    // non-finite coordinate cell 0: no float-to-integer cast out of range (UBSan found one).
+    const double span = ymax - ymin;
+    const double hy = std::isfinite(span) ? std::max(reach, span / kMaxCellRows) : reach;
+    const std::size_t ncy = std::isfinite(span) ? static_cast<std::size_t>(std::floor(span / hy)) + 1 : 1;
+    auto index = [](double q, std::size_t cells) {
+      if (!(q > 0)) return std::size_t{0};
+      return q >= static_cast<double>(cells - 1) ? cells - 1 : static_cast<std::size_t>(q);
+    };
     auto cell_of = [&](std::size_t i) {
-      std::size_t cx = std::min(ncx - 1, static_cast<std::size_t>(w.x[i] / csx));
-      std::size_t cy = std::min(ncy - 1, static_cast<std::size_t>((w.y[i] - ymin) / reach));
-      return cy * ncx + cx;
+      return index((w.y[i] - ymin) / hy, ncy) * ncx + index(w.x[i] / csx, ncx);
     };
     // 3. counting sort by cell; reorder the grains themselves for locality
     const std::size_t nc = ncx * ncy;

@@ -57,15 +57,22 @@ FluidGrid::FluidGrid(double width, double level, double spacing, double mean_dia
 FluidGrid::Stencil FluidGrid::stencil(double x, double y) const {
   Stencil s;
   double gx = x / dx_ - 0.5;
+  if (!(std::abs(gx) < 1e15)) gx = 0;  // a blown-up grain (the guard names it): no overflowing cast
   const double fl = std::floor(gx);
   const double fx = gx - fl;
-  long ix0 = static_cast<long>(fl) % static_cast<long>(nx_);
-  if (ix0 < 0) ix0 += static_cast<long>(nx_);
-  const std::size_t i0 = static_cast<std::size_t>(ix0), i1 = (i0 + 1) % nx_;
+  // (grains are wrapped into [0, L) at list rebuilds and drift less than a cell between them:
+  // a subtraction, not an integer division, in the common case)
+  const long n = static_cast<long>(nx_);
+  long ix0 = static_cast<long>(fl);
+  if (ix0 < 0 || ix0 >= n) {
+    ix0 %= n;
+    if (ix0 < 0) ix0 += n;
+  }
+  const std::size_t i0 = static_cast<std::size_t>(ix0), i1 = i0 + 1 == nx_ ? 0 : i0 + 1;
   const double gy = y / dy_ - 0.5;
   std::size_t j0, j1;
   double fy;
-  if (gy <= 0) {
+  if (!(gy > 0)) {  // (also NaN)
     j0 = j1 = 0;
     fy = 0;
   } else if (gy >= static_cast<double>(ny_ - 1)) {

@@ -75,6 +75,8 @@ struct SymmetricLdlt {
   Eigen::SparseMatrix<double> K;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
   bool analysed = false;
+  bool in_place = false;  // K's pattern is A's: values written in place, not rebuilt
+  std::vector<int> slot;  // A's k-th value (row-major) -> its index in K's value array
   long factorizations = 0;
   Eigen::VectorXd rhs;
 
@@ -88,13 +90,39 @@ struct SymmetricLdlt {
     const sunindextype* rp = SUNSparseMatrix_IndexPointers(A);
     const sunindextype* ci = SUNSparseMatrix_IndexValues(A);
     const sunrealtype* v = SUNSparseMatrix_Data(A);
-    std::vector<Eigen::Triplet<double>> t;
-    t.reserve(static_cast<std::size_t>(rp[n]));
-    for (int r = 0; r < n; ++r)
-      for (sunindextype k = rp[r]; k < rp[r + 1]; ++k)
-        t.emplace_back(r, static_cast<int>(ci[k]), v[k] * (*me->storage)[static_cast<std::size_t>(r)]);
-    me->K.resize(n, n);
-    me->K.setFromTriplets(t.begin(), t.end());
+    const std::vector<double>& st = *me->storage;
+    if (!me->in_place) {
+      std::vector<Eigen::Triplet<double>> t;
+      t.reserve(static_cast<std::size_t>(rp[n]));
+      for (int r = 0; r < n; ++r)
+        for (sunindextype k = rp[r]; k < rp[r + 1]; ++k)
+          t.emplace_back(r, static_cast<int>(ci[k]), v[k] * st[static_cast<std::size_t>(r)]);
+      me->K.resize(n, n);
+      me->K.setFromTriplets(t.begin(), t.end());
+      me->K.makeCompressed();
+      // The pattern is fixed: the next setups write each value of A, scaled, straight into its
+      // slot of K (found once here), instead of building and sorting triplets. The same value in
+      // the same place as setFromTriplets puts it: the same factorisation, bit for bit.
+      me->in_place = me->K.nonZeros() == rp[n];
+      me->slot.assign(static_cast<std::size_t>(rp[n]), 0);
+      const int* outer = me->K.outerIndexPtr();
+      const int* inner = me->K.innerIndexPtr();
+      for (int r = 0; r < n && me->in_place; ++r)
+        for (sunindextype k = rp[r]; k < rp[r + 1]; ++k) {
+          const int c = static_cast<int>(ci[k]);  // entry (r, c): column c's rows are sorted
+          const int* at = std::lower_bound(inner + outer[c], inner + outer[c + 1], r);
+          if (at == inner + outer[c + 1] || *at != r) {
+            me->in_place = false;  // (a merged duplicate: keep building from triplets)
+            break;
+          }
+          me->slot[static_cast<std::size_t>(k)] = static_cast<int>(at - inner);
+        }
+    } else {
+      double* kv = me->K.valuePtr();
+      for (int r = 0; r < n; ++r)
+        for (sunindextype k = rp[r]; k < rp[r + 1]; ++k)
+          kv[me->slot[static_cast<std::size_t>(k)]] = v[k] * st[static_cast<std::size_t>(r)];
+    }
     if (!me->analysed) {
       me->ldlt.analyzePattern(me->K);
       me->analysed = true;
