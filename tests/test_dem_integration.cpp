@@ -267,7 +267,7 @@ TEST_CASE("[solid] threads: a number or auto, anything else refused by name", "[
 
 TEST_CASE("threads = auto: switching between one thread and the team keeps the bits", "[dem][threads]") {
   // 2100 free grains: auto gives a team of two on a machine with two CPUs, and its timing trial
-  // (steps 0-575 of every 50 000) runs the team, then one thread, then the faster: every switch
+  // (steps 1024-2175, then every 50 000) runs the team, then one thread, then the faster: every switch
   // must leave the trajectory as one thread computes it.
   auto run = [](const std::string& threads) {
     DemRig rig("linear-spring-dashpot", {{"kn", "1e5"}, {"ks", "2.64e5"}, {"gamma", "200"}},
@@ -286,7 +286,7 @@ TEST_CASE("threads = auto: switching between one thread and the team keeps the b
     }
     rig.dt = 2e-6;
     rig.setup();
-    for (int k = 0; k < 700; ++k) rig.step();
+    for (int k = 0; k < 2300; ++k) rig.step();
     return w;
   };
   const World a = run("1"), b = run("auto");

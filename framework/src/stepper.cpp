@@ -25,8 +25,7 @@ void Stepper::step() {
     fluid_->update(w_, w_.time + dt_, dt_ * static_cast<double>(every_));
     fluid_s_ += std::chrono::duration<double>(Clock::now() - t0).count();
   }
-  solid_.compute_forces(w_, dt_);
-  solid_.second_half(w_, dt_);
+  solid_.forces_and_second_half(w_, dt_);
   w_.time += dt_;
   ++w_.step;
   if (guard_ && w_.step % 16 == 0) guard();

@@ -69,6 +69,13 @@ class SolidModel : public Plugin {
   virtual void first_half(World& w, double dt) = 0;
   virtual void compute_forces(World& w, double dt) = 0;
   virtual void second_half(World& w, double dt) = 0;
+  // compute_forces then second_half, as the scheduler's step calls them: one call, so that a
+  // solid may fuse them (dem2d's threads kick each grain right after summing its force, one
+  // synchronisation fewer per step). Same result as the two calls.
+  virtual void forces_and_second_half(World& w, double dt) {
+    compute_forces(w, dt);
+    second_half(w, dt);
+  }
   virtual SolidStats stats() const = 0;
   // The touching pairs of the last force evaluation (one batch per thread).
   virtual const std::vector<ContactBatch>& contacts() const = 0;

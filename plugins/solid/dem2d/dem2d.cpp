@@ -273,7 +273,10 @@ class Dem2d final : public SolidModel {
         busy_[t].slots += seconds_since(t_start);
         team_->barrier();
         t_start = Clock::now();
-        if (!failed) pull(w, grain_split_[t], grain_split_[t + 1]);
+        if (!failed) {
+          pull(w, grain_split_[t], grain_split_[t + 1]);
+          if (fused_kick_) kick<false, false>(w, dt, grain_split_[t], grain_split_[t + 1]);
+        }
         busy_[t].grains += seconds_since(t_start);
       });
       if (failed) std::rethrow_exception(failed);
@@ -283,6 +286,24 @@ class Dem2d final : public SolidModel {
     for (const auto& b : batches_) c += b.n;
     stats_.contacts = c;
     stats_.time_forces += seconds_since(t1);
+  }
+
+  // With the team, each thread kicks its grains right after pulling their forces (grain-local
+  // work, the same arithmetic as second_half): three synchronisations per step instead of four.
+  void forces_and_second_half(World& w, double dt) override {
+    if (nt_ == 1) {
+      compute_forces(w, dt);
+      second_half(w, dt);
+      return;
+    }
+    fused_kick_ = true;
+    try {
+      compute_forces(w, dt);
+    } catch (...) {
+      fused_kick_ = false;
+      throw;
+    }
+    fused_kick_ = false;
   }
 
   SolidStats stats() const override {
@@ -540,13 +561,16 @@ class Dem2d final : public SolidModel {
   }
 
   // `threads = auto`: results do not depend on the thread count, so the count may follow the
-  // machine. Every kRetrial steps, kTrial steps with the team and kTrial with one thread are
+  // machine. The team runs the first kFirstTrial steps (its shares converge); then every
+  // kRetrial steps, kTrial steps with the team and kTrial with one thread are
   // timed (the solid's own time, after kSettle steps of each) and the faster one kept: a second
   // thread that does not pay (a small bed, a busy or slower second core) is dropped, and taken
   // back when it pays again. The trial costs at most 2 (kSettle + kTrial) of kRetrial steps.
   void adapt() {
     if (!adaptive_) return;
-    const long s = adapt_step_++ % kRetrial;
+    const long step = adapt_step_++;
+    if (step < kFirstTrial) return;  // the team from the start, balancing itself
+    const long s = (step - kFirstTrial) % kRetrial;
     const double now = stats_.time_forces + stats_.time_integrate;
     if (s == 0) nt_ = team_size_;
     else if (s == kSettle) adapt_mark_ = now;
@@ -556,7 +580,8 @@ class Dem2d final : public SolidModel {
     } else if (s == 2 * kSettle + kTrial) adapt_mark_ = now;
     else if (s == 2 * (kSettle + kTrial)) nt_ = adapt_multi_ < now - adapt_mark_ ? team_size_ : 1;
   }
-  static constexpr long kSettle = 32, kTrial = 256, kRetrial = 50000;
+  static constexpr long kFirstTrial = 1024;  // 16 rebalances before the first timing
+  static constexpr long kSettle = 320, kTrial = 256, kRetrial = 50000;  // settle: 5 rebalances
   static constexpr double kMaxCellRows = 1e6;
 
   // Per-thread ranges from the threads' shares of the work, one share for the slot phase
@@ -603,6 +628,9 @@ class Dem2d final : public SolidModel {
       }
       for (std::size_t t = 0; t < nt; ++t) share[t] = 0.5 * share[t] + 0.5 * speed[t] / sum;
     };
+    // Each phase on its own: on the project's machine the grain phases settled at 98/2 between
+    // the threads while the slot phase stayed at 51/49 — and that measured faster than giving
+    // the grain phases the slot phase's shares (5.5e7 against 4.2e7 particle-steps/s).
     follow(share_slots_, &Busy::slots);
     follow(share_grains_, &Busy::grains);
     for (auto& b : busy_) b = Busy{};
@@ -815,6 +843,7 @@ class Dem2d final : public SolidModel {
   std::vector<double> slot_fx_, slot_fy_, slot_ft_, slot_ti_, slot_tj_;
   bool moved_ = false;
   bool forces_zeroed_ = false;
+  bool fused_kick_ = false;  // forces_and_second_half: the pull phase also kicks
   std::unique_ptr<Team> team_;  // team_size_ > 1
   SolidStats stats_;
 };
