@@ -1,8 +1,10 @@
 add_subdirectory(fluid/toolkit)
 
 liquefy_add_plugin(NAME dem2d SOURCES solid/dem2d/dem2d.cpp LIBS Threads::Threads)
-# sqrt without the errno branch (its argument is a squared distance, never negative): same bits
-target_compile_options(liquefy_plugin_dem2d PRIVATE -fno-math-errno)
+# sqrt without the errno branch (its argument is a squared distance, never negative): same bits.
+# No contraction into FMA, also in -march=native builds: the threads' pull must repeat the
+# one-thread push's arithmetic exactly, and the SSE2 and AVX2 kicks each other's.
+target_compile_options(liquefy_plugin_dem2d PRIVATE -fno-math-errno -ffp-contract=off)
 liquefy_add_plugin(NAME linear-spring-dashpot SOURCES contact/linear-spring-dashpot/linear_spring_dashpot.cpp)
 liquefy_add_plugin(NAME hertz-mindlin SOURCES contact/hertz-mindlin/hertz_mindlin.cpp)
 liquefy_add_plugin(NAME hpp SOURCES fluid/hpp/hpp.cpp LIBS liquefy_fluid)

@@ -201,6 +201,22 @@ TEST_CASE("periodic crossing and rebuilds: same trajectory as without them", "[d
   }
 }
 
+namespace {
+// Every state value equal bit for bit (grain order included).
+void check_same_state(const World& a, const World& b) {
+  CHECK(a.id == b.id);
+  CHECK(a.x == b.x);
+  CHECK(a.y == b.y);
+  CHECK(a.vx == b.vx);
+  CHECK(a.vy == b.vy);
+  CHECK(a.omega == b.omega);
+  CHECK(a.theta == b.theta);
+  CHECK(a.fx == b.fx);
+  CHECK(a.fy == b.fy);
+  CHECK(a.tq == b.tq);
+}
+}  // namespace
+
 TEST_CASE("thread count is not physics: 1, 2 and 3 threads give the same bits", "[dem][threads]") {
   // A stack of 400 grains (two sizes) on a wall row, stirred for 3000 steps: contacts made
   // and broken, list rebuilds, sliding. Each grain's force is the same sum in the
@@ -243,16 +259,7 @@ TEST_CASE("thread count is not physics: 1, 2 and 3 threads give the same bits", 
         INFO(threads << " threads");
         CHECK(rt == r1);
         CHECK(ct == c1);
-        CHECK(wt.id == w1.id);
-        CHECK(wt.x == w1.x);
-        CHECK(wt.y == w1.y);
-        CHECK(wt.vx == w1.vx);
-        CHECK(wt.vy == w1.vy);
-        CHECK(wt.omega == w1.omega);
-        CHECK(wt.theta == w1.theta);
-        CHECK(wt.fx == w1.fx);
-        CHECK(wt.fy == w1.fy);
-        CHECK(wt.tq == w1.tq);
+        check_same_state(wt, w1);
       }
     }
 }
@@ -289,12 +296,5 @@ TEST_CASE("threads = auto: switching between one thread and the team keeps the b
     for (int k = 0; k < 2300; ++k) rig.step();
     return w;
   };
-  const World a = run("1"), b = run("auto");
-  CHECK(b.id == a.id);
-  CHECK(b.x == a.x);
-  CHECK(b.y == a.y);
-  CHECK(b.vx == a.vx);
-  CHECK(b.vy == a.vy);
-  CHECK(b.omega == a.omega);
-  CHECK(b.fx == a.fx);
+  check_same_state(run("auto"), run("1"));
 }

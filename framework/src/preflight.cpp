@@ -28,12 +28,19 @@ static void check_save_packing(const Params& run) {
   const std::string name = p.filename().string();
   if (name.empty() || name == "." || name == "..")
     run.fail("save_packing", "'" + sp + "' names a folder, not a file");
-  if (p.is_absolute()) {
+  if (!p.is_absolute()) {
+    if (!p.parent_path().empty())
+      run.fail("save_packing", "'" + sp + "': a relative name is a file of the run folder (no folder part); "
+                               "give an absolute path to write elsewhere");
+    if (name == "summary.json" || name == "resolved.ini" || name == "log.txt" || name == "snapshots")
+      run.fail("save_packing", "'" + sp + "' is one of the run folder's own files");
+  } else {
     std::error_code ec;
     if (fs::exists(p, ec))
       run.fail("save_packing", "'" + sp + "' exists; the run would not overwrite it at its end");
     if (!fs::is_directory(p.parent_path(), ec))
-      run.fail("save_packing", "'" + sp + "': the folder " + p.parent_path().string() + " does not exist");
+      run.fail("save_packing", "'" + sp + "': the folder " + p.parent_path().string() +
+                               " does not exist (or cannot be read)");
   }
 }
 

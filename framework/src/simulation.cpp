@@ -248,7 +248,14 @@ Summary Simulation::run(const fs::path& run_dir, const std::function<void()>& st
     fs::path p = fs::path(sp).is_absolute() ? fs::path(sp) : run_dir / sp;
     std::ostringstream c;
     c << "written by liquefy run " << I.scenario.file.string() << " at t = " << w.time << " s";
-    write_packing(p, w, {c.str()});
+    try {
+      write_packing(p, w, {c.str()});
+    } catch (const std::exception& e) {  // the summary says so, not "started"
+      summary.set("status", std::string("failed: [run] save_packing: ") + e.what());
+      summary.write(run_dir / "summary.json");
+      throw Error(std::string("[run] save_packing: ") + e.what() + " (the run's other outputs are in " +
+                  run_dir.string() + ")");
+    }
     summary.set("saved_packing", p.string());
     log.info("packing saved to {}", p.string());
   }

@@ -43,7 +43,7 @@ for sec, plugin in [("run", "run")] + sorted(plugins.items()):
 
 VALUES = ["inf", "-inf", "nan", "1e300", "-1e300", "1e-300", "-1", "0", "4.9e-324",
           "9223372036854775807", "1e19", "", "abc", "1,2,", "/", ".", "/nonexistent/x",
-          "0x10", "true", "1e", "--", " ", "-0"]
+          "0x10", "true", "1e", "--", " ", "-0", "sub/x.txt", "summary.json"]
 rng = random.Random(a.seed)
 cases = []
 if a.regressions and os.path.exists(a.regressions):
@@ -112,7 +112,10 @@ def run_case(case, n):
     summary = os.path.join(out, "summary.json")
     if not os.path.isfile(summary):
         return f"run --set '{case}': exit {p.returncode}, the run folder has no summary.json"
-    status = json.load(open(summary)).get("status", "")
+    try:
+        status = json.load(open(summary)).get("status", "")
+    except (OSError, ValueError) as e:
+        return f"run --set '{case}': summary.json unreadable: {e}"
     if p.returncode == 0 and status != "completed":
         return f"run --set '{case}': exit 0 but status '{status}'"
     if p.returncode == 1 and not status.startswith("failed"):

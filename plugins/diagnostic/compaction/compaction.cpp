@@ -96,7 +96,7 @@ class Compaction final : public Diagnostic {
 
 void declare(OptionSet& o) {
   o.real("column_width", 0.02, "m", "Column width for the surface height (2 mean diameters)",
-         Range::positive())
+         Range::at_least(1e-5))
       .real("average_window", 0.2, "s", "Window for the end-of-run means in summary.json",
             Range::positive());
 }

@@ -292,7 +292,7 @@ void declare(OptionSet& o) {
       .real("fit_from", 0.15, "1", "Fit u_front while the front is above this fraction of the depth",
             Range::between(0, 1))
       .real("fit_to", 0.85, "1", "... and below this fraction", Range::between(0, 1))
-      .real("column_width", 0.02, "m", "Column width for the layer porosity", Range::positive())
+      .real("column_width", 0.02, "m", "Column width for the layer porosity", Range::at_least(1e-5))
       .string("profile_times", "0.65,1.97,3.29,4.62,9.47",
               "Times of the P'(y) profiles beside Eq. 27 in summary.json (the paper's Fig. 11) [s]");
 }

@@ -160,7 +160,7 @@ void declare(OptionSet& o) {
       .integer("smooth_cycles", 8, "Running-mean window of probes_smoothed.csv in shaking periods "
                "(the paper's Fig. 9 uses 8; 0 = none)", Range::non_negative())
       .real("column_width", 0.02, "m", "Column width for the initial layer porosity (sigma0)",
-            Range::positive());
+            Range::at_least(1e-5));
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {

@@ -106,10 +106,10 @@ void declare(OptionSet& o) {
       .real("window", 0.0, "s", "Averaging window in seconds (overrides cycles when > 0)",
             Range::non_negative())
       .optional_real("spacing", "m", "Row spacing when the fluid has no grid (hpp, none)",
-                     "2 mean grain diameters", Range::positive())
+                     "2 mean grain diameters", Range::at_least(1e-5))
       .legacy_zero()
       .real("column_width", 0.02, "m", "Column width for the initial layer porosity phi0",
-            Range::positive());
+            Range::at_least(1e-5));
 }
 
 std::unique_ptr<Plugin> create(const Params& p, const PluginContext&) {

@@ -16,12 +16,14 @@
 //
 // run(f) calls f(t) for t = 0 .. size()-1, t = 0 on the calling thread, and returns when all
 // calls have returned; an exception thrown by any of them is rethrown by run (the first one).
-// barrier() inside f waits until every thread of the team has reached it.
+// barrier() inside f waits until every thread of the team has reached it: f must not throw
+// before its barrier() (the others would wait for ever) — catch, reach the barrier, then skip.
 #include <atomic>
 #include <cstdint>
 #include <exception>
 #include <mutex>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 #if defined(__x86_64__) || defined(__i386__)
@@ -36,13 +38,14 @@ class Team {
   // when n exceeds it)
   Team(int n, int cpus) : n_(n < 1 ? 1 : n), spins_(n <= cpus ? kSpins : 0) {
     workers_.reserve(static_cast<std::size_t>(n_ - 1));
-    for (int t = 1; t < n_; ++t) workers_.emplace_back([this, t] { work(t); });
+    try {
+      for (int t = 1; t < n_; ++t) workers_.emplace_back([this, t] { work(t); });
+    } catch (...) {  // (no thread to be had: stop the ones started, then say so)
+      stop();
+      throw;
+    }
   }
-  ~Team() {
-    stop_.store(true, std::memory_order_relaxed);
-    advance(gen_);
-    for (auto& w : workers_) w.join();
-  }
+  ~Team() { stop(); }
   Team(const Team&) = delete;
   Team& operator=(const Team&) = delete;
 
@@ -54,8 +57,9 @@ class Team {
       f(0);
       return;
     }
-    job_ = &f;
-    call_ = [](void* job, int t) { (*static_cast<F*>(job))(t); };
+    using Job = std::remove_reference_t<F>;
+    job_ = const_cast<void*>(static_cast<const void*>(&f));
+    call_ = [](void* job, int t) { (*static_cast<Job*>(job))(t); };
     const std::uint32_t done0 = done_.load(std::memory_order_relaxed);
     advance(gen_);
     guarded(0);
@@ -82,6 +86,13 @@ class Team {
   }
 
  private:
+  void stop() {
+    stop_.store(true, std::memory_order_relaxed);
+    advance(gen_);
+    for (auto& w : workers_) w.join();
+    workers_.clear();
+  }
+
   static void pause() {
 #if defined(__x86_64__) || defined(__i386__)
     _mm_pause();

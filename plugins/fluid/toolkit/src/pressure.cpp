@@ -91,6 +91,10 @@ struct SymmetricLdlt {
     const sunindextype* ci = SUNSparseMatrix_IndexValues(A);
     const sunrealtype* v = SUNSparseMatrix_Data(A);
     const std::vector<double>& st = *me->storage;
+    if (me->in_place && (n != me->K.rows() || static_cast<std::size_t>(rp[n]) != me->slot.size())) {
+      me->in_place = false;  // (another pattern: build it again, and analyse it again)
+      me->analysed = false;
+    }
     if (!me->in_place) {
       std::vector<Eigen::Triplet<double>> t;
       t.reserve(static_cast<std::size_t>(rp[n]));
