@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <random>
+#include <thread>
 
 #include "support.hpp"
 
@@ -296,5 +297,7 @@ TEST_CASE("threads = auto: switching between one thread and the team keeps the b
     for (int k = 0; k < 2300; ++k) rig.step();
     return w;
   };
+  if (std::thread::hardware_concurrency() < 2)
+    WARN("one CPU: auto makes no team here, so this test compares one thread with itself");
   check_same_state(run("auto"), run("1"));
 }

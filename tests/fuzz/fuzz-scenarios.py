@@ -129,12 +129,12 @@ def run_case(case, n):
     return None
 
 
-ran = 0
-for n, case in enumerate(accepted[:a.runs]):
+to_run = accepted[:a.runs]
+for n, case in enumerate(to_run):
     why = run_case(case, n)
-    ran += 1
     if why:
         bad.append(why)
+ran = len(to_run)
 print(f"{len(cases)} mutations of {len(keys)} keys, {ran} of the accepted ones run: {len(bad)} failures")
 for b in bad:
     print("FAIL", b)

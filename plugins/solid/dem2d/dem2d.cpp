@@ -98,8 +98,9 @@ int parse_threads(const Params& p) {
   return n;
 }
 
-// Below this many free grains per thread a second thread costs more in synchronisation (a
-// barrier and three fork/joins per step) than it saves (docs/performance.md, "Threads").
+// Below this many free grains per thread a second thread costs more in synchronisation (three
+// meetings per step) than it saves: the 560-grain demo ran at 0.75x with two threads
+// (docs/performance.md, "Threads").
 constexpr std::size_t kGrainsPerThread = 1000;
 
 // The CPUs this process may run on (its affinity mask: taskset, Slurm's --cpus-per-task).
@@ -779,11 +780,8 @@ class Dem2d final : public SolidModel {
       free_[i] = w.inv_m[i] > 0.0 ? 1.0 : 0.0;  // gravity and damping act on grains with a mass
     }
     moved_ = false;
-    // 7. threads: contiguous slot ranges; grain ranges balanced by list entries; each grain's
-    //    slots in ascending order (the pull's addition order)
-    slot_split_.assign(static_cast<std::size_t>(team_size_) + 1, 0);
-    grain_split_.assign(static_cast<std::size_t>(team_size_) + 1, n);
-    grain_split_[0] = 0;
+    // 7. threads: each grain's slots in ascending order (the pull's addition order), then the
+    //    per-thread ranges (split)
     if (team_size_ > 1) {
       const std::size_t np = pi_.size();
       adj_off_.assign(n + 1, 0);

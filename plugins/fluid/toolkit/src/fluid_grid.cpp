@@ -61,7 +61,7 @@ FluidGrid::Stencil FluidGrid::stencil(double x, double y) const {
   const double fl = std::floor(gx);
   const double fx = gx - fl;
   // (grains are wrapped into [0, L) at list rebuilds and drift less than a cell between them:
-  // a subtraction, not an integer division, in the common case)
+  // a comparison, not an integer division, in the common case)
   const long n = static_cast<long>(nx_);
   long ix0 = static_cast<long>(fl);
   if (ix0 < 0 || ix0 >= n) {
