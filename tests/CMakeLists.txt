@@ -75,6 +75,9 @@ set_tests_properties(plot_matrix PROPERTIES SKIP_RETURN_CODE 77 LABELS matrix)
 # SIGTERM / SIGINT stop a run with its outputs and an "interrupted" summary (issue 12).
 add_test(NAME run_interrupt COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-interrupt.sh $<TARGET_FILE:liquefy>
          ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/interrupt-test)
+# Checkpoints and resume: SIGKILL per fluid model, SIGTERM, refusals (outputs byte for byte).
+add_test(NAME run_resume COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-resume.sh $<TARGET_FILE:liquefy>
+         ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/resume-test)
 # A disk that fills up during a run: a summary with its status, CSVs cut to whole rows (root).
 add_test(NAME full_disk COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-full-disk.sh $<TARGET_FILE:liquefy>
          ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/full-disk-test)

@@ -22,6 +22,7 @@ using namespace liquefy;
 static const char* kUsage = R"(usage:
   liquefy run SCENARIO [--set section.key=value]... [--out DIR] [--force] [--quiet]
   liquefy check SCENARIO [--set section.key=value]... [--calibrate SECONDS]
+  liquefy resume RUN_DIR [--quiet]   (continue a stopped run from RUN_DIR/checkpoint.bin)
   liquefy matrix FILE [-j N] [--out DIR] [--set section.key=value]... [--threads N] [--retry-failed]
   liquefy matrix FILE --list | --gather | --submit slurm [--sbatch ARG]...  [--out DIR]
   liquefy plugins
@@ -261,6 +262,20 @@ int main(int argc, char** argv) {
         if (vm.count("stage")) o.stage = vm["stage"].as<std::string>();
       }
       return run_matrix(vm["file"].as<std::string>(), o, registry);
+    }
+    if (cmd == "resume") {
+      bool quiet = false;
+      std::string dir;
+      for (int k = 2; k < argc; ++k) {
+        const std::string a = argv[k];
+        if (a == "--quiet") quiet = true;
+        else if (!a.empty() && a[0] == '-') throw Error("resume: unknown option " + a + "\n" + kUsage);
+        else if (dir.empty()) dir = a;
+        else throw Error("resume takes one RUN_DIR\n" + std::string(kUsage));
+      }
+      if (dir.empty()) throw Error("resume needs a RUN_DIR (a run folder holding checkpoint.bin)\n" + std::string(kUsage));
+      resume_run(dir, registry, quiet);
+      return 0;
     }
     if (cmd == "run" || cmd == "check") {
       po::options_description opts("options");

@@ -12,6 +12,7 @@
 
 #include "liquefy/error.hpp"
 #include "liquefy/file_lock.hpp"
+#include "liquefy/state.hpp"
 #include "liquefy/world.hpp"
 
 namespace fs = std::filesystem;
@@ -53,6 +54,24 @@ void TimeSeries::columns(const std::vector<std::string>& names) {
   out_.flush();  // a run killed before its first flush still leaves a header
   if (!out_) throw Error("cannot write " + file_.string() + " (disk full or removed?)");
   good_ = static_cast<std::uintmax_t>(out_.tellp());
+}
+
+void TimeSeries::reopen(const std::vector<std::string>& names, std::uintmax_t bytes,
+                        std::size_t rows) {
+  names_ = names;
+  rows_ = rows;
+  pending_.clear();
+  if (names.empty() && bytes == 0) return;  // (never opened)
+  std::error_code ec;
+  const std::uintmax_t size = fs::file_size(file_, ec);
+  if (ec || size < bytes)
+    throw Error(file_.string() + ": " + (ec ? std::string("missing") : std::to_string(size) + " bytes") +
+                ", the checkpoint expects at least " + std::to_string(bytes) +
+                " (the file was removed or cut short after the checkpoint; the run cannot resume)");
+  if (size > bytes) fs::resize_file(file_, bytes);  // rows written after the checkpoint
+  out_.open(file_, std::ios::out | std::ios::app);
+  if (!out_) throw Error(file_.string() + ": cannot open for appending");
+  good_ = bytes;
 }
 
 void TimeSeries::row(double t, const std::vector<double>& values) {
@@ -106,6 +125,47 @@ const std::vector<double>* Summary::get_vector(const std::string& key) const {
   for (const auto& it : items_)
     if (it.key == key) return std::get_if<std::vector<double>>(&it.value);
   return nullptr;
+}
+
+void Summary::save(StateOut& out) const {
+  out(items_.size());
+  for (const auto& it : items_) {
+    out(it.key, static_cast<std::uint8_t>(it.value.index()));
+    if (const auto* v = std::get_if<std::vector<double>>(&it.value)) {
+      out(*v);
+      continue;
+    }
+    const Scalar& sc = std::get<Scalar>(it.value);
+    out(static_cast<std::uint8_t>(sc.index()));
+    std::visit([&](const auto& x) { out(x); }, sc);
+  }
+}
+
+void Summary::load(StateIn& in) {
+  std::size_t n = 0;
+  in(n);
+  items_.clear();
+  for (std::size_t k = 0; k < n; ++k) {
+    Item it;
+    std::uint8_t kind = 0;
+    in(it.key, kind);
+    if (kind == 1) {
+      std::vector<double> v;
+      in(v);
+      it.value = std::move(v);
+    } else {
+      std::uint8_t which = 0;
+      in(which);
+      switch (which) {
+        case 0: { double d = 0; in(d); it.value = Scalar(d); break; }
+        case 1: { long long d = 0; in(d); it.value = Scalar(d); break; }
+        case 2: { bool d = false; in(d); it.value = Scalar(d); break; }
+        case 3: { std::string d; in(d); it.value = Scalar(std::move(d)); break; }
+        default: throw Error(in.what() + ": an unknown summary record type");
+      }
+    }
+    items_.push_back(std::move(it));
+  }
 }
 
 static std::string json_string(const std::string& s) {

@@ -181,6 +181,38 @@ void preflight(Simulation::Impl& I, CheckFigures& F) {
                      " has no Darcy flow");
   if (s.find("permeability") && !I.fluid)
     I.notes.push_back("[permeability] is not used: the scenario has no [fluid]");
+
+  // Checkpoints: every plugin must save its state, else no checkpoint is written (SIGTERM
+  // then only flushes) and an interval is refused.
+  I.not_checkpointable.clear();
+  auto plugin_name = [&](const std::string& sec) {
+    const auto* r = s.find(sec);
+    return std::string(r && r->plugin ? r->plugin->manifest->name : "?");
+  };
+  auto need = [&](const Plugin* p, const std::string& sec) {
+    if (p && !p->checkpoints()) I.not_checkpointable.push_back("[" + sec + "] " + plugin_name(sec));
+  };
+  need(I.solid.get(), "solid");
+  need(I.law.get(), "contact");
+  need(I.fluid.get(), "fluid");
+  need(I.permeability.get(), "permeability");
+  need(I.driver.get(), "driver");
+  for (const auto& d : I.diags.entries) need(d.obj.get(), "diagnostic." + d.name);
+  const double ci = I.run.real("checkpoint_interval");
+  if (ci > 0) {
+    if (!std::isfinite(ci)) I.run.fail("checkpoint_interval", "must be finite (0 for none)");
+    if (ci < F.dt) {
+      std::ostringstream m;
+      m << "checkpoint_interval " << ci << " s is shorter than the time step " << F.dt << " s";
+      I.run.fail("checkpoint_interval", m.str());
+    }
+    if (!I.not_checkpointable.empty()) {
+      std::string list;
+      for (const auto& n : I.not_checkpointable) list += (list.empty() ? "" : ", ") + n;
+      I.run.fail("checkpoint_interval", "these plugins do not save their state, so the run cannot be "
+                                        "checkpointed: " + list + " (set 0, or remove them)");
+    }
+  }
 }
 
 std::string check_report(const Simulation::Impl& I, const CheckFigures& F) {

@@ -5,11 +5,13 @@
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <optional>
 #include <sstream>
 
 #include <unistd.h>
 
+#include "liquefy/checkpoint.hpp"
 #include "liquefy/error.hpp"
 #include "liquefy/file_lock.hpp"
 #include "liquefy/version.hpp"
@@ -79,18 +81,25 @@ void record_end(const Simulation::Impl& I, const CheckFigures& F, const RunTimes
   summary.set("grains.wall", static_cast<long long>(w.count(GrainKind::Wall)));
   summary.set("run.simulated_s", w.time);
   summary.set("run.steps", static_cast<long long>(w.step));
+  const double run_wall = t.run_wall + t.prior_run_wall;
   summary.set("performance.init_wall_s", t.init_wall);
-  summary.set("performance.run_wall_s", t.run_wall);
+  summary.set("performance.run_wall_s", run_wall);
   summary.set("performance.particle_steps_per_s",
-              t.run_wall > 0 ? static_cast<double>(w.count(GrainKind::Free)) * static_cast<double>(w.step) / t.run_wall : 0.0);
-  const double tn = t.after.time_neighbours - t.before.time_neighbours, tf = t.after.time_forces - t.before.time_forces,
-               ti = t.after.time_integrate - t.before.time_integrate;
+              run_wall > 0 ? static_cast<double>(w.count(GrainKind::Free)) * static_cast<double>(w.step) / run_wall : 0.0);
+  const double tn = t.after.time_neighbours - t.before.time_neighbours + t.prior_neighbours,
+               tf = t.after.time_forces - t.before.time_forces + t.prior_forces,
+               ti = t.after.time_integrate - t.before.time_integrate + t.prior_integrate;
   summary.set("performance.solid_neighbours_s", tn);
   summary.set("performance.solid_forces_s", tf);
   summary.set("performance.solid_integrate_s", ti);
-  summary.set("performance.fluid_s", t.fluid);
+  summary.set("performance.fluid_s", t.fluid + t.prior_fluid);
   summary.set("performance.diagnostics_s", t.diagnostics);
-  summary.set("performance.other_s", t.run_wall - tn - tf - ti - t.fluid - t.diagnostics);  // driver, loop, progress
+  summary.set("performance.other_s", run_wall - tn - tf - ti - t.fluid - t.prior_fluid - t.diagnostics);  // driver, loop, progress, checkpoints
+  // How the run got here: processes resumed from checkpoints, checkpoints written (wall-time
+  // matters, not physics: kept under performance, outside the figures a resumed run reproduces).
+  summary.set("performance.resumes", t.resumes);
+  summary.set("performance.checkpoints_written", t.checkpoints);
+  if (t.last_checkpoint_t >= 0) summary.set("performance.last_checkpoint_t_s", t.last_checkpoint_t);
   summary.set("performance.neighbour_rebuilds", static_cast<long long>(t.after.rebuilds - t.before.rebuilds));
   summary.set("performance.contacts_at_end", static_cast<long long>(t.after.contacts));
   summary.set("performance.list_pairs_at_end", static_cast<long long>(t.after.pairs));
@@ -177,5 +186,39 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
   }
 }
 
+bool resumable(const fs::path& run_dir) {
+  std::error_code ec;
+  return fs::is_regular_file(run_dir / "checkpoint.bin", ec) && fs::is_regular_file(run_dir / "resolved.ini", ec);
+}
+
+Summary resume_run(const fs::path& run_dir, const PluginRegistry& registry, bool quiet) {
+  std::error_code ec;
+  if (!fs::is_directory(run_dir, ec))
+    throw Error("resume " + run_dir.string() + ": no such run folder");
+  const FileLock held(run_dir / ".run.lock", true);
+  if (!held.ok())
+    throw Error("run folder " + run_dir.string() + " is in use by a running run; wait for it");
+  const fs::path ckpt = run_dir / "checkpoint.bin";
+  if (!fs::is_regular_file(ckpt, ec)) {
+    std::string why = "it holds no checkpoint.bin";
+    std::ifstream sj(run_dir / "summary.json");
+    const std::string text((std::istreambuf_iterator<char>(sj)), std::istreambuf_iterator<char>());
+    if (text.find("\"status\": \"completed\"") != std::string::npos) why = "it completed";
+    throw Error("resume " + run_dir.string() + ": nothing to resume, " + why +
+                " (checkpoints are written every [run] checkpoint_interval and when SIGTERM or SIGINT stops a run)");
+  }
+  if (!fs::is_regular_file(run_dir / "resolved.ini", ec))
+    throw Error("resume " + run_dir.string() + ": resolved.ini is missing (the scenario the run was started with)");
+  const CheckpointFile checkpoint = CheckpointFile::read(ckpt);
+  RawScenario raw = load_scenario(run_dir / "resolved.ini");
+  ResolvedScenario resolved = resolve_scenario(raw, registry);
+  auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
+  auto log = std::make_shared<spdlog::logger>("liquefy", console);
+  if (quiet) console->set_level(spdlog::level::warn);
+  Simulation sim(resolved, registry, log);
+  sim.log_to(run_dir / "log.txt");  // appended to
+  log->info("resuming the run in {}", run_dir.string());
+  return sim.resume(run_dir, checkpoint);
+}
 
 }  // namespace liquefy

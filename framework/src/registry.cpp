@@ -22,6 +22,18 @@ namespace liquefy {
 
 Plugin::~Plugin() = default;
 
+// Plugins that say checkpoints() = false never get here (check refuses checkpoint_interval and
+// resume refuses the run); a plugin that says true must override these.
+void SolidModel::restore(World&, const ContactLaw&, StateIn& state) {
+  throw Error(state.what() + ": this solid plugin does not restore checkpoints");
+}
+void FluidModel::restore(World&, const PermeabilityLaw*, StateIn& state) {
+  throw Error(state.what() + ": this fluid plugin does not restore checkpoints");
+}
+void Diagnostic::resume(const DiagnosticContext&, TimeSeries&, StateIn& state) {
+  throw Error(state.what() + ": this diagnostic plugin does not resume from checkpoints");
+}
+
 const RoleInfo& role_info(Role r) {
   for (const auto& info : kRoles)
     if (info.role == r) return info;

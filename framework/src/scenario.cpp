@@ -47,7 +47,12 @@ const OptionSet& run_options() {
               "with non-finite positions, velocities and pore pressures)",
               Range::positive())
         .real("progress_interval", 10.0, "s", "Wall-clock seconds between progress lines",
-              Range::positive());
+              Range::positive())
+        .real("checkpoint_interval", 0.0, "s",
+              "Simulated seconds between checkpoints (RUN/checkpoint.bin, the whole state; "
+              "`liquefy resume RUN` continues from the last); 0 = only when stopped by SIGTERM "
+              "or SIGINT",
+              Range::non_negative());
     return o;
   }();
   return set;

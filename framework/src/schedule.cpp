@@ -2,6 +2,8 @@
 // start, execute at the framework's interval, write with the progress lines, end.
 #include <functional>
 
+#include "liquefy/error.hpp"
+
 #include "simulation_impl.hpp"
 
 namespace liquefy {
@@ -18,6 +20,44 @@ void DiagnosticSchedule::start(World& w, const SolidModel& solid, const FluidMod
     d.obj->execute(*d.ctx, d.series);
     d.next = d.interval;
   }
+}
+
+void DiagnosticSchedule::save(CheckpointFile& c) {
+  StateOut sched;
+  sched(entries.size(), seconds_);
+  for (auto& d : entries) {
+    d.obj->write(*d.ctx);  // its own files flushed: their lengths are part of its state
+    d.series.flush();
+    StateOut o;
+    d.obj->save_state(o);
+    c.add("diagnostic." + d.name, std::move(o.bytes()));
+    sched(d.name, d.next, d.series.names(), d.series.bytes(), d.series.rows());
+  }
+  c.add("schedule", std::move(sched.bytes()));
+}
+
+void DiagnosticSchedule::resume(World& w, const SolidModel& solid, const FluidModel* fluid,
+                                const DriveInfo& drive, double dt, double duration,
+                                const std::filesystem::path& run_dir, const CheckpointFile& c) {
+  StateIn sched = c.section("schedule");
+  sched.expect(entries.size(), "the number of diagnostics");
+  sched(seconds_);
+  for (auto& d : entries) {
+    std::string name;
+    std::vector<std::string> names;
+    std::uintmax_t bytes = 0;
+    std::size_t rows = 0;
+    sched(name, d.next, names, bytes, rows);
+    if (name != d.name)
+      throw Error(sched.what() + ": diagnostic " + name + " where the scenario has " + d.name);
+    d.ctx.reset(new DiagnosticContext{w, solid, fluid, drive, dt, duration, run_dir, d.name});
+    d.series = TimeSeries(run_dir / (d.name + ".csv"));
+    d.series.reopen(names, bytes, rows);
+    StateIn in = c.section("diagnostic." + d.name);
+    d.obj->resume(*d.ctx, d.series, in);
+    in.finish();
+  }
+  sched.finish();
 }
 
 void DiagnosticSchedule::execute_due(const World& w, double dt) {

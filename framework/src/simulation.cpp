@@ -7,10 +7,14 @@
 
 #include <cmath>
 #include <csignal>
+#include <optional>
 #include <sstream>
 
 #include "liquefy/error.hpp"
+#include "liquefy/plugin.hpp"
 #include "liquefy/stepper.hpp"
+#include "liquefy/version.hpp"
+#include "sha256.hpp"
 #include "simulation_impl.hpp"
 
 namespace fs = std::filesystem;
@@ -130,7 +134,69 @@ void Simulation::calibrate(double budget_s) {
   }
 }
 
+namespace {
+
+template <class A, class W>
+void world_fields(A& a, W& w) {
+  w.for_each_array([&](auto& v) { a(v); });
+  a(w.kind, w.id, w.width, w.gravity, w.time, w.step, w.viscous_damping, w.friction_scale);
+}
+
+template <class A, class T>
+void times_fields(A& a, T& t) {
+  a(t.init_wall, t.prior_run_wall, t.prior_fluid, t.prior_neighbours, t.prior_forces,
+    t.prior_integrate, t.resumes, t.checkpoints, t.last_checkpoint_t, t.before.rebuilds);
+}
+
+// What a checkpoint must agree with to be resumed by this process: the run's resolved
+// scenario (RUN/resolved.ini, unedited) and the very plugin libraries that wrote it.
+std::string meta_state(const Simulation::Impl& I, const fs::path& run_dir) {
+  StateOut o;
+  o(std::string(version()), std::string(commit()), kAbiVersion, sha256_file(run_dir / "resolved.ini"));
+  std::vector<std::pair<std::string, std::string>> libs;
+  for (const auto& sec : I.scenario.sections)
+    if (sec.plugin) libs.emplace_back(sec.name, sha256_file(fs::absolute(sec.plugin->library)));
+  o(libs);
+  return o.bytes();
+}
+
+void check_meta(const Simulation::Impl& I, const fs::path& run_dir, const CheckpointFile& c) {
+  StateIn in = c.section("meta");
+  std::string ver, com, ini;
+  int abi = 0;
+  std::vector<std::pair<std::string, std::string>> libs;
+  in(ver, com, abi, ini, libs);
+  in.finish();
+  const std::string where = (run_dir / "checkpoint.bin").string();
+  if (abi != kAbiVersion || com != commit())
+    throw Error(where + ": written by liquefy " + ver + " (commit " + com + ", plugin ABI " + std::to_string(abi) +
+                "); this is " + version() + " (commit " + commit() +
+                "): resume it with the build that wrote it (a resumed run continues bit for bit only on the same code)");
+  if (ini != sha256_file(run_dir / "resolved.ini"))
+    throw Error((run_dir / "resolved.ini").string() + " was changed after the checkpoint was written "
+                "(resume continues the run that wrote it; to run something else, start a new run)");
+  for (const auto& [sec, digest] : libs) {
+    const auto* r = I.scenario.find(sec);
+    const std::string now = r && r->plugin ? sha256_file(fs::absolute(r->plugin->library)) : "";
+    if (now != digest)
+      throw Error(where + ": [" + sec + "] was written by another build of its plugin library" +
+                  (r && r->plugin ? " than " + fs::absolute(r->plugin->library).string() : std::string()) +
+                  " (its SHA-256 differs): resume with the libraries that wrote it");
+  }
+}
+
+}  // namespace
+
 Summary Simulation::run(const fs::path& run_dir, const std::function<void()>& started) {
+  return run_or_resume(run_dir, started, nullptr);
+}
+
+Summary Simulation::resume(const fs::path& run_dir, const CheckpointFile& checkpoint) {
+  return run_or_resume(run_dir, {}, &checkpoint);
+}
+
+Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<void()>& started,
+                                  const CheckpointFile* cp) {
   auto& I = *impl_;
   auto& w = I.world;
   auto& log = *I.log;
@@ -141,83 +207,210 @@ Summary Simulation::run(const fs::path& run_dir, const std::function<void()>& st
   w.gravity = -I.run.real("gravity");
   auto wall_clock0 = Clock::now();
   const double progress_every = I.run.real("progress_interval");
-
-  // ---- initialisation (may run preparation stages through ctx.advance) ----
-  InitContext ctx;
-  ctx.advance = [&](double duration, const std::function<double(double)>& wall_x) {
-    I.ensure_solid();
-    const long long n = static_cast<long long>(std::ceil(duration / I.dt - 1e-9));
-    WallMotion motion(wall_x, w.time, I.dt);  // the stage's wall motion is a driver
-    Stepper stage(w, *I.solid, I.dt);
-    stage.set_driver(&motion);
-    stage.enable_guard(I.run.real("max_speed"));
-    stage.prime();
-    const double t0 = w.time;
-    auto last = Clock::now();
-    for (long long k = 0; k < n; ++k) {
-      stage.step();
-      if ((k & 4095) == 4095 &&
-          std::chrono::duration<double>(Clock::now() - last).count() >= progress_every) {
-        last = Clock::now();
-        log.info("preparation: stage t = {:.3f} / {:.3f} s", w.time - t0, duration);
-      }
-    }
-  };
-  ctx.kinetic_energy = [&] {
-    double e = 0;
-    for (std::size_t i = 0; i < w.size(); ++i)
-      if (w.kind[i] == GrainKind::Free)
-        e += 0.5 * w.m[i] * (w.vx[i] * w.vx[i] + w.vy[i] * w.vy[i]) +
-             (w.inv_I[i] > 0 ? 0.5 * w.omega[i] * w.omega[i] / w.inv_I[i] : 0.0);
-    return e;
-  };
-  log.info("initialising with {}", I.scenario.find("initializer")->plugin->manifest->name);
-  I.init->initialize(w, ctx);
-  w.validate();
-  I.ensure_solid();
-  I.init->summarize(summary);
   RunTimes times;
-  times.init_wall = std::chrono::duration<double>(Clock::now() - wall_clock0).count();
-  log.info("initialised {} grains ({} free) in {:.1f} s", w.size(), w.count(GrainKind::Free),
-           times.init_wall);
+  double next_checkpoint = 0;
+  const double checkpoint_every = I.run.real("checkpoint_interval");
+  const bool can_checkpoint = I.not_checkpointable.empty();
+  std::optional<Stepper> stepper_slot;
 
-  // ---- the run proper: time starts at 0 ----
-  Stepper stepper = begin_run(I);
+  if (!cp) {
+    // ---- initialisation (may run preparation stages through ctx.advance) ----
+    InitContext ctx;
+    ctx.advance = [&](double duration, const std::function<double(double)>& wall_x) {
+      I.ensure_solid();
+      const long long n = static_cast<long long>(std::ceil(duration / I.dt - 1e-9));
+      WallMotion motion(wall_x, w.time, I.dt);  // the stage's wall motion is a driver
+      Stepper stage(w, *I.solid, I.dt);
+      stage.set_driver(&motion);
+      stage.enable_guard(I.run.real("max_speed"));
+      stage.prime();
+      const double t0 = w.time;
+      auto last = Clock::now();
+      for (long long k = 0; k < n; ++k) {
+        stage.step();
+        if ((k & 4095) == 4095 &&
+            std::chrono::duration<double>(Clock::now() - last).count() >= progress_every) {
+          last = Clock::now();
+          log.info("preparation: stage t = {:.3f} / {:.3f} s", w.time - t0, duration);
+        }
+      }
+    };
+    ctx.kinetic_energy = [&] {
+      double e = 0;
+      for (std::size_t i = 0; i < w.size(); ++i)
+        if (w.kind[i] == GrainKind::Free)
+          e += 0.5 * w.m[i] * (w.vx[i] * w.vx[i] + w.vy[i] * w.vy[i]) +
+               (w.inv_I[i] > 0 ? 0.5 * w.omega[i] * w.omega[i] / w.inv_I[i] : 0.0);
+      return e;
+    };
+    log.info("initialising with {}", I.scenario.find("initializer")->plugin->manifest->name);
+    I.init->initialize(w, ctx);
+    w.validate();
+    I.ensure_solid();
+    I.init->summarize(summary);
+    times.init_wall = std::chrono::duration<double>(Clock::now() - wall_clock0).count();
+    log.info("initialised {} grains ({} free) in {:.1f} s", w.size(), w.count(GrainKind::Free),
+             times.init_wall);
+    // ---- the run proper: time starts at 0 ----
+    stepper_slot.emplace(begin_run(I));
+    next_checkpoint = checkpoint_every;
+  } else {
+    // ---- resumed: everything as the checkpoint left it, no initialisation, no priming ----
+    check_meta(I, run_dir, *cp);
+    {
+      StateIn in = cp->section("world");
+      world_fields(in, w);
+      in.finish();
+      w.validate();
+    }
+    {
+      StateIn in = cp->section("summary");
+      summary.load(in);  // the records of the run's start (its scenario, its initialisation)
+      in.finish();
+    }
+    {
+      StateIn in = cp->section("run");
+      times_fields(in, times);
+      in(next_checkpoint);
+      in.finish();
+    }
+    ++times.resumes;
+    auto restore = [&](const char* sec, auto&& f) {
+      StateIn in = cp->section(sec);
+      f(in);
+      in.finish();
+    };
+    restore("solid", [&](StateIn& in) { I.solid->restore(w, *I.law, in); });
+    I.solid_ready = true;
+    restore("contact", [&](StateIn& in) { I.law->load_state(in); });
+    if (I.permeability) restore("permeability", [&](StateIn& in) { I.permeability->load_state(in); });
+    if (I.driver) {
+      I.driver->setup(w);
+      restore("driver", [&](StateIn& in) { I.driver->load_state(in); });
+    }
+    if (I.fluid) restore("fluid", [&](StateIn& in) { I.fluid->restore(w, I.permeability.get(), in); });
+    stepper_slot.emplace(w, *I.solid, I.dt);
+    stepper_slot->set_driver(I.driver.get());
+    stepper_slot->set_fluid(I.fluid.get(), I.fluid_every);
+    stepper_slot->enable_guard(I.run.real("max_speed"));
+    log.info("resumed from {} at t = {} s (step {} of {})", (run_dir / "checkpoint.bin").string(), w.time,
+             w.step, F.steps);
+  }
+  Stepper& stepper = *stepper_slot;
+  const Summary start_summary = summary;  // what a checkpoint keeps of the summary
+
   // The summary's space is set aside before any output: a disk that fills up during the run
   // still gets its summary (and its status) at the end.
   Summary::reserve(run_dir / "summary.json", 256 * 1024);
   try {
-    I.diags.start(w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, run_dir);
+    if (!cp)
+      I.diags.start(w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, run_dir);
+    else
+      I.diags.resume(w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, run_dir, *cp);
   } catch (const std::exception& e) {  // the summary says why, not "started"
     Summary failed = summary;
-    failed.set("status", std::string("failed before the first step: ") + e.what());
+    failed.set("status", std::string(cp ? "failed to resume: " : "failed before the first step: ") + e.what());
     failed.write(run_dir / "summary.json");
     throw;
   }
   if (started) started();
 
-  times.before = I.solid->stats();  // the preparation's share is not the run's
+  if (!cp) times.before = I.solid->stats();  // the preparation's share is not the run's
+  const SolidStats segment0 = I.solid->stats();  // this process's timers start here
   const long long steps = F.steps;
   const double nfree = static_cast<double>(w.count(GrainKind::Free));
   auto t_start = Clock::now();
   auto t_last = t_start;
-  long long last_step = 0;
+  long long last_step = w.step;
   std::string status = "completed";
+
+  // The whole state into RUN/checkpoint.bin (atomically: a kill leaves the previous one).
+  const fs::path checkpoint_file = run_dir / "checkpoint.bin";
+  auto write_checkpoint = [&] {
+    const auto t0 = Clock::now();
+    CheckpointFile c;
+    c.add("meta", meta_state(I, run_dir));
+    RunTimes t = times;
+    const SolidStats now = I.solid->stats();
+    t.prior_run_wall += std::chrono::duration<double>(Clock::now() - t_start).count();
+    t.prior_fluid += stepper.fluid_seconds();
+    t.prior_neighbours += now.time_neighbours - segment0.time_neighbours;
+    t.prior_forces += now.time_forces - segment0.time_forces;
+    t.prior_integrate += now.time_integrate - segment0.time_integrate;
+    ++t.checkpoints;
+    t.last_checkpoint_t = w.time;
+    {
+      StateOut o;
+      times_fields(o, t);
+      o(next_checkpoint);
+      c.add("run", std::move(o.bytes()));
+    }
+    {
+      StateOut o;
+      world_fields(o, w);
+      c.add("world", std::move(o.bytes()));
+    }
+    {
+      StateOut o;
+      start_summary.save(o);
+      c.add("summary", std::move(o.bytes()));
+    }
+    auto plugin = [&](const char* sec, Plugin* p) {
+      if (!p) return;
+      StateOut o;
+      p->save_state(o);
+      c.add(sec, std::move(o.bytes()));
+    };
+    plugin("solid", I.solid.get());
+    plugin("contact", I.law.get());
+    plugin("permeability", I.permeability.get());
+    plugin("driver", I.driver.get());
+    plugin("fluid", I.fluid.get());
+    I.diags.save(c);
+    c.write(checkpoint_file);
+    times.checkpoints = t.checkpoints;
+    times.last_checkpoint_t = t.last_checkpoint_t;
+    log.info("checkpoint at t = {} s (step {}): {} ({:.2f} MB, {:.2f} s)", w.time, w.step,
+             checkpoint_file.string(), static_cast<double>(c.bytes()) / 1e6,
+             std::chrono::duration<double>(Clock::now() - t0).count());
+  };
+
   StopSignals stop_signals;
   int stopped_by = 0;
   try {
-    for (long long k = 0; k < steps; ++k) {
+    for (long long k = w.step; k < steps; ++k) {
       if (g_stop_signal) {
         stopped_by = g_stop_signal;
         std::ostringstream m;
         m << "interrupted at t = " << w.time << " s (step " << w.step << ") by "
           << stop_signal_name(stopped_by);
         status = m.str();
-        log.warn("{}: writing the outputs so far", status);
+        if (can_checkpoint) {
+          log.warn("{}: writing a checkpoint and the outputs so far (`liquefy resume {}` continues)",
+                   status, run_dir.string());
+          try {
+            write_checkpoint();
+          } catch (const std::exception& e) {
+            log.error("the checkpoint failed: {}", e.what());
+          }
+        } else {
+          log.warn("{}: writing the outputs so far (no checkpoint: {} cannot save its state)", status,
+                   I.not_checkpointable.front());
+        }
         break;
       }
       stepper.step();
       I.diags.execute_due(w, I.dt);
+      if (checkpoint_every > 0 && w.time >= next_checkpoint - 0.5 * I.dt) {
+        while (next_checkpoint <= w.time + 0.5 * I.dt) next_checkpoint += checkpoint_every;
+        if (k + 1 < steps) {  // (the run's end needs none)
+          try {
+            write_checkpoint();
+          } catch (const std::exception& e) {  // the run goes on; the previous checkpoint stays
+            log.error("the checkpoint at t = {} s failed (the previous one stays): {}", w.time, e.what());
+          }
+        }
+      }
       if ((k & 1023) == 1023) {
         auto now = Clock::now();
         double since = std::chrono::duration<double>(now - t_last).count();
@@ -240,11 +433,17 @@ Summary Simulation::run(const fs::path& run_dir, const std::function<void()>& st
   times.run_wall = std::chrono::duration<double>(Clock::now() - t_start).count();
   I.diags.finish(summary, status, log);
   times.after = I.solid->stats();
+  if (cp) {  // this process's timers began at the checkpoint's, not at the run's start
+    times.after.time_neighbours -= segment0.time_neighbours;
+    times.after.time_forces -= segment0.time_forces;
+    times.after.time_integrate -= segment0.time_integrate;
+    times.before.time_neighbours = times.before.time_forces = times.before.time_integrate = 0;
+  }
   times.fluid = stepper.fluid_seconds();
   times.diagnostics = I.diags.seconds();
   record_end(I, F, times, status, summary);
 
-  if (const std::string& sp = I.run.string("save_packing"); !sp.empty()) {
+  if (const std::string& sp = I.run.string("save_packing"); !sp.empty() && !stopped_by) {
     fs::path p = fs::path(sp).is_absolute() ? fs::path(sp) : run_dir / sp;
     std::ostringstream c;
     c << "written by liquefy run " << I.scenario.file.string() << " at t = " << w.time << " s";
@@ -260,6 +459,10 @@ Summary Simulation::run(const fs::path& run_dir, const std::function<void()>& st
     log.info("packing saved to {}", p.string());
   }
   summary.write(run_dir / "summary.json");
+  if (status == "completed") {  // a finished run keeps no checkpoint (nothing left to resume)
+    std::error_code ec;
+    fs::remove(checkpoint_file, ec);
+  }
   if (stopped_by) {
     log.warn("{}: outputs in {}", status, run_dir.string());
     log.flush();

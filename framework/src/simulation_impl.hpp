@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "liquefy/checkpoint.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/simulation.hpp"
 
@@ -48,6 +49,14 @@ class DiagnosticSchedule {
   // run's status when it had none.
   void finish(Summary& summary, std::string& status, spdlog::logger& log);
   double seconds() const { return seconds_; }  // wall time in execute() [s]
+  // Checkpoints: each diagnostic's write() and CSV flushed, then its state ("diagnostic.NAME")
+  // and the schedule's ("schedule": next times, CSV lengths and rows).
+  void save(CheckpointFile& c);
+  // In place of start() when a run resumes: CSVs cut back to the checkpoint's lengths and opened
+  // to append, each diagnostic's resume(); no t = 0 sample.
+  void resume(World& w, const SolidModel& solid, const FluidModel* fluid, const DriveInfo& drive,
+              double dt, double duration, const std::filesystem::path& run_dir,
+              const CheckpointFile& c);
 
  private:
   double seconds_ = 0;
@@ -77,6 +86,8 @@ struct Simulation::Impl {
   // unavailable (with the reason), sections present but unused.
   std::string fluid_report;
   std::vector<std::string> skipped, notes;
+  // Plugins whose checkpoints() is false ("[diagnostic.x] myplugin"): no checkpoint possible.
+  std::vector<std::string> not_checkpointable;
 
   Impl(const ResolvedScenario& s, const PluginRegistry& r, std::shared_ptr<spdlog::logger> l);
 
@@ -112,6 +123,12 @@ struct RunTimes {
   double init_wall = 0, run_wall = 0;
   SolidStats before, after;  // the solid's counters at the start and the end of the run proper
   double fluid = 0, diagnostics = 0;
+  // A resumed run: what the earlier processes spent (wall time), added to this one's.
+  double prior_run_wall = 0, prior_fluid = 0, prior_neighbours = 0, prior_forces = 0,
+         prior_integrate = 0;
+  long long resumes = 0;
+  long long checkpoints = 0;    // written so far
+  double last_checkpoint_t = -1;  // simulated time of the last one [s] (-1: none)
 };
 void record_end(const Simulation::Impl& I, const CheckFigures& F, const RunTimes& t,
                 const std::string& status, Summary& summary);

@@ -10,6 +10,9 @@
 
 namespace liquefy {
 
+class StateOut;
+class StateIn;
+
 // One CSV file; the framework writes the time column, a diagnostic declares its own columns.
 class TimeSeries {
  public:
@@ -23,6 +26,11 @@ class TimeSeries {
   const std::vector<std::string>& names() const { return names_; }
   std::size_t rows() const { return rows_; }
   void flush();
+  // Checkpoints: the bytes on disk, ending at a row boundary (all of them after flush()).
+  std::uintmax_t bytes() const { return good_; }
+  // A resumed run: the file cut back to `bytes` (the checkpoint's length), opened to append, with
+  // these columns; `rows` rows so far. Throws naming the file when it is missing or shorter.
+  void reopen(const std::vector<std::string>& names, std::uintmax_t bytes, std::size_t rows);
 
  private:
   std::filesystem::path file_;
@@ -51,6 +59,9 @@ class Summary {
   static void reserve(const std::filesystem::path& file, std::size_t bytes);
   const Scalar* get(const std::string& key) const;
   const std::vector<double>* get_vector(const std::string& key) const;
+  // Checkpoints: every record, in order.
+  void save(StateOut& out) const;
+  void load(StateIn& in);
 
  private:
   struct Item {

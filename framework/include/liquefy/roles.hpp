@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "liquefy/contact_batch.hpp"
+#include "liquefy/state.hpp"
 #include "liquefy/world.hpp"
 
 namespace liquefy {
@@ -23,6 +24,19 @@ class Summary;
 class Plugin {
  public:
   virtual ~Plugin();
+  // Checkpoints ([run] checkpoint_interval, `liquefy resume`; docs/plugin-guide.md):
+  // checkpoints() is true when save_state writes every value the plugin keeps between calls
+  // that a resumed run needs to continue bit for bit. Contact, permeability, driver and
+  // initializer plugins default to true with nothing saved (laws and drives computed from
+  // their parameters); solid, fluid and diagnostic plugins default to false, and a scenario
+  // with one that says false refuses checkpoint_interval (check names it).
+  virtual bool checkpoints() const { return true; }
+  // Writes the state (liquefy/state.hpp). Called between two steps, after the diagnostics of
+  // the step ran. May restart a solver whose history cannot be saved (dpp's CVODE), as long as
+  // the restarted state is what the resumed run reads back.
+  virtual void save_state(StateOut&) {}
+  // Reads it back, after setup (contact, permeability, driver plugins).
+  virtual void load_state(StateIn&) {}
 };
 
 // ---------------------------------------------------------------- contact
@@ -64,6 +78,11 @@ struct SolidStats {
 class SolidModel : public Plugin {
  public:
   virtual void setup(World& w, const ContactLaw& law) = 0;
+  // In place of setup when a run resumes: the world is the checkpoint's (grain order, forces of
+  // the last step); the solid reads its state (neighbour list, contact history) and must not
+  // reorder the grains. Forces are not recomputed: the next step continues from the world's.
+  virtual void restore(World& w, const ContactLaw& law, StateIn& state);
+  bool checkpoints() const override { return false; }
   // Velocity Verlet, split around the force evaluation so that the driver and the fluid act at
   // the right moment: first_half = half kick + drift; second_half = half kick.
   virtual void first_half(World& w, double dt) = 0;
@@ -120,6 +139,10 @@ class FluidModel : public Plugin {
  public:
   // The permeability law is the scenario's [permeability] section (null when it has none).
   virtual void setup(World& w, const PermeabilityLaw* permeability) = 0;
+  // In place of setup when a run resumes: the world is the checkpoint's, the state what
+  // save_state wrote; the fluid's forces are in the world already.
+  virtual void restore(World& w, const PermeabilityLaw* permeability, StateIn& state);
+  bool checkpoints() const override { return false; }
   // Advances the fluid to time t (dt since its last call) and writes w.fx_ext, w.fy_ext.
   virtual void update(World& w, double t, double dt) = 0;
   virtual void summarize(Summary&) const {}
@@ -217,6 +240,12 @@ class Diagnostic : public Plugin {
   virtual void execute(const DiagnosticContext& c, TimeSeries& out) = 0;
   virtual void write(const DiagnosticContext&) {}
   virtual void end(const DiagnosticContext& c, Summary& summary) = 0;
+  // Checkpoints: in place of start when a run resumes. The CSV is open at its saved end with its
+  // columns (out.names()); files of the diagnostic's own are cut back to the lengths it saved
+  // (append to them, never rewrite what they held). write() has been called and the CSV
+  // flushed before each save_state.
+  virtual void resume(const DiagnosticContext& c, TimeSeries& out, StateIn& state);
+  bool checkpoints() const override { return false; }
 };
 
 }  // namespace liquefy

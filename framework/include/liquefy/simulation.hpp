@@ -19,6 +19,8 @@ class logger;
 
 namespace liquefy {
 
+class CheckpointFile;
+
 struct CheckFigures {
   std::size_t free_grains = 0, wall_grains = 0;
   double r_min = 0, r_max = 0, m_min = 0;
@@ -63,10 +65,15 @@ class Simulation {
   // `started` is called once the run has started (initialised, diagnostics open, before the
   // first step).
   Summary run(const std::filesystem::path& run_dir, const std::function<void()>& started = {});
+  // Continues the run in run_dir from its checkpoint (written by this build with this scenario,
+  // RUN/resolved.ini): CSVs cut back to the checkpoint and appended to, the summary rewritten.
+  Summary resume(const std::filesystem::path& run_dir, const CheckpointFile& checkpoint);
 
   struct Impl;  // the scheduler's parts (framework/src/simulation_impl.hpp)
 
  private:
+  Summary run_or_resume(const std::filesystem::path& run_dir, const std::function<void()>& started,
+                        const CheckpointFile* checkpoint);
   std::unique_ptr<Impl> impl_;
   CheckFigures figures_;
 };
@@ -83,5 +90,11 @@ Summary run_scenario(const RunRequest& req, const PluginRegistry& registry);
 // The same for a scenario already resolved (a matrix cell): `out` is replaced when `force`.
 Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& registry,
                      const std::filesystem::path& out, bool force, bool quiet);
+// `liquefy resume RUN`: continues a stopped run (SIGKILL, SIGTERM, a time limit) from
+// RUN/checkpoint.bin, with RUN/resolved.ini; refuses a run that completed, holds no checkpoint,
+// or is running.
+Summary resume_run(const std::filesystem::path& run_dir, const PluginRegistry& registry, bool quiet);
+// What resume would do with this folder: true when it holds a checkpoint and did not complete.
+bool resumable(const std::filesystem::path& run_dir);
 
 }  // namespace liquefy

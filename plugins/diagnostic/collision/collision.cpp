@@ -62,6 +62,12 @@ class Collision final : public Diagnostic {
     sum.set(c.name + ".momentum_error", std::abs(p1_ - p0_) / (m_eff_ * std::abs(v0_)));
   }
 
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override { o(v0_, v1_, p0_, p1_, m_eff_, r_eff_, active_, touched_, done_); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override {
+    in(v0_, v1_, p0_, p1_, m_eff_, r_eff_, active_, touched_, done_);
+  }
+
  private:
   struct State {
     double gap, vn, p, m1, m2, r1, r2;

@@ -83,6 +83,10 @@ class Compaction final : public Diagnostic {
     s.set(ctx.name + ".ke_max_j", ke_max_);  // free grains, translation + rotation, over the samples
   }
 
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override { fields(o, *this); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { fields(in, *this); }
+
  private:
   struct Sample {
     double t, phi, rel, brel, z;
@@ -92,6 +96,10 @@ class Compaction final : public Diagnostic {
   double phi0_ = 0, bulk0_ = 0, h0_ = 0, ke_max_ = 0;
   LayerMeasure last_;
   std::vector<Sample> samples_;
+  template <class A, class S>
+  static void fields(A& a, S& s) {
+    a(s.have0_, s.phi0_, s.bulk0_, s.h0_, s.ke_max_, s.last_, s.samples_);
+  }
 };
 
 void declare(OptionSet& o) {

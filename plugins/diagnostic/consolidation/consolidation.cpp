@@ -78,6 +78,12 @@ class Consolidation final : public Diagnostic {
     s.set(c.name + ".end_time_over_td", t_last_ / td_);
   }
 
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override { o(p0_, height_, c_, td_, max_, last_, t_last_); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override {
+    in(p0_, height_, c_, td_, max_, last_, t_last_);
+  }
+
  private:
   double series(double z, double t) const {
     double sum = 0;

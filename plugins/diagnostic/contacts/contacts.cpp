@@ -105,6 +105,12 @@ class Contacts final : public Diagnostic {
     s.set(c.name + ".peak.time_s", peak_.t);
   }
 
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override { o(dy_, f_min_, rows_, have_first_, first_, last_, peak_); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override {
+    in(dy_, f_min_, rows_, have_first_, first_, last_, peak_);
+  }
+
  private:
   struct Layer {
     double t = -1, z = 0, zl = 0, floating = 0;

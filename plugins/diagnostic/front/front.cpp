@@ -266,10 +266,19 @@ class Front final : public Diagnostic {
     s.set(c.name + ".profiles.skipped_times_s", skipped);
   }
 
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override { fields(o, *this); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { fields(in, *this); }
+
  private:
   struct Sample {
     double t, y, phi, y_usy, y_usx;
   };
+  template <class A, class S>
+  static void fields(A& a, S& s) {
+    a(s.ref_, s.avg_, s.level_, s.top_, s.dy_, s.wall_speed_, s.d_mean_, s.samples_, s.p_rows_,
+      s.ratio_rows_, s.y_rows_);
+  }
   double avg_window() const { return samples_.size() > 1 ? samples_[1].t - samples_[0].t : 0.0; }
 
   Params params_;

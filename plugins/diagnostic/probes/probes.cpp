@@ -101,7 +101,37 @@ class Probes final : public Diagnostic {
     s.set(c.name + ".smooth_window_s", static_cast<double>(smooth_) * period_);
   }
 
+  // Checkpoints: the samples, the running sums and how far probes_smoothed.csv got (its length:
+  // a resumed run cuts it back there and appends).
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override {
+    smooth_out_.flush();
+    const auto length = static_cast<std::uintmax_t>(smooth_out_.tellp());
+    if (!smooth_out_) throw Error("[" + params_.section() + "] cannot write " + file_smoothed_.string());
+    o(length);
+    fields(o, *this);
+  }
+  void resume(const DiagnosticContext& c, TimeSeries&, StateIn& in) override {
+    std::uintmax_t length = 0;
+    in(length);
+    fields(in, *this);
+    file_smoothed_ = c.run_dir / (c.name + "_smoothed.csv");
+    std::error_code ec;
+    const std::uintmax_t size = std::filesystem::file_size(file_smoothed_, ec);
+    if (ec || size < length)
+      throw Error("[" + params_.section() + "] " + file_smoothed_.string() +
+                  " is missing or shorter than the checkpoint's " + std::to_string(length) + " bytes");
+    std::filesystem::resize_file(file_smoothed_, length);
+    smooth_out_.open(file_smoothed_, std::ios::out | std::ios::app);
+    smooth_out_.precision(10);
+    if (!smooth_out_) throw Error("[" + params_.section() + "] cannot write " + file_smoothed_.string());
+  }
+
  private:
+  template <class A, class S>
+  static void fields(A& a, S& s) {
+    a(s.ref_, s.period_, s.sum_, s.lo_, s.hi_, s.emitted_, s.names_, s.t_, s.rows_);
+  }
   // Centred running mean over smooth_cycles periods: two pointers over the samples, the sums
   // carried between calls.
   void emit(bool all) {

@@ -88,6 +88,10 @@ class Profiles final : public Diagnostic {
     s.set(c.name + ".height0_m", ref_.height);
   }
 
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override { o(ref_, avg_, own_, outputs_); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { in(ref_, avg_, own_, outputs_); }
+
  private:
   Params params_;
   long long cycles_;

@@ -101,10 +101,24 @@ class Snapshots final : public Diagnostic {
     if (grid_) s.set(c.name + ".grid_pvd", (f / "grid.pvd").string());
   }
 
+  // Checkpoints: the series so far; files of a killed run past the checkpoint are written again
+  // with the same names (and the same content).
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override { o(grid_, count_, grain_files_, grid_files_); }
+  void resume(const DiagnosticContext& c, TimeSeries&, StateIn& in) override {
+    in(grid_, count_, grain_files_, grid_files_);
+    dir_ = fs::path(folder_).is_absolute() ? fs::path(folder_) : c.run_dir / folder_;
+    std::error_code ec;
+    fs::create_directories(dir_, ec);
+    if (ec) params_.fail("folder", "cannot write snapshots to " + dir_.string() + ": " + ec.message());
+  }
+
  private:
   struct Entry {
     double t;
     std::string file;
+    friend void state_fields(StateOut& a, const Entry& e) { a(e.t, e.file); }
+    friend void state_fields(StateIn& a, Entry& e) { a(e.t, e.file); }
   };
 
   std::ofstream open(const fs::path& f) const {

@@ -45,6 +45,21 @@ class Dpp final : public GridFluid {
     p_ = solver_->pressure();
   }
 
+  // Checkpoints: the grid state, then the solver's (a restart point of CVODE: pressure.hpp).
+  void save_state(StateOut& o) override {
+    save_grid_state(o);
+    o(max_r_, euler_steps_);
+    solver_->save(o);
+  }
+  void restore(World&, const PermeabilityLaw* perm, StateIn& in) override {
+    restore_grid_state(perm, in);
+    solver_ = std::make_unique<PressureDiffusion>(
+        grid_, beta_, eta_, rtol_, atol_, max_steps_,
+        restart_ ? SourceMode::Restart : SourceMode::Interpolate);
+    in(max_r_, euler_steps_);
+    solver_->load(in);
+  }
+
   std::string check_report(const FluidCheckInput& in) const override {
     std::string r = GridFluid::check_report(in);
     if (!euler_ || in.permeability == nullptr) return r;

@@ -26,6 +26,16 @@ class Drained final : public GridFluid {
     solver_ = std::make_unique<DrainedPressure>(grid_, eta_, tol_);
   }
 
+  void save_state(StateOut& o) override {
+    save_grid_state(o);
+    solver_->save(o);
+  }
+  void restore(World&, const PermeabilityLaw* perm, StateIn& in) override {
+    restore_grid_state(perm, in);
+    solver_ = std::make_unique<DrainedPressure>(grid_, eta_, tol_);
+    solver_->load(in);
+  }
+
   void summarize(Summary& s) const override {
     GridFluid::summarize(s);
     s.set("fluid.drained.solves", static_cast<long long>(solver_->solves()));

@@ -33,6 +33,11 @@ class Hpp final : public FluidModel {
                   " m lies below the grains' base (" + std::to_string(base) + " m)");
   }
 
+  // Checkpoints: the level resolved at the start (level <= 0 follows the initial layer top).
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override { o(level_); }
+  void restore(World&, const PermeabilityLaw*, StateIn& in) override { in(level_); }
+
   void update(World& w, double, double) override {
     const double g = -w.gravity;
     for (std::size_t i = 0; i < w.size(); ++i) {

@@ -193,6 +193,37 @@ class Dem2d final : public SolidModel {
         extrapolate_(p.string("damping_velocity") == "extrapolated") {}
 
   void setup(World& w, const ContactLaw& law) override {
+    configure(w, law);
+    build(w);
+  }
+
+  // Checkpoints: the neighbour list as it stands (its order is the grains' order and the force
+  // summation order), the contact history, the displacement references and the last half kick;
+  // the thread count is not saved (results do not depend on it).
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override {
+    o(nh_);
+    fields(o, *this);
+  }
+  void restore(World& w, const ContactLaw& law, StateIn& in) override {
+    configure(w, law);
+    in.expect(nh_, "the contact law's history size");
+    fields(in, *this);
+    if (x0_.size() != w.size() || free_.size() != w.size() || hist_.size() != pi_.size() * static_cast<std::size_t>(nh_))
+      throw Error(in.what() + ": the neighbour list does not fit the world's grains");
+    for (std::size_t k = 0; k < pi_.size(); ++k)
+      if (pi_[k] >= w.size() || pj_[k] >= w.size())
+        throw Error(in.what() + ": the neighbour list names a grain the world does not hold");
+    index_slots(w.size());
+  }
+
+ private:
+  template <class A, class S>
+  static void fields(A& a, S& s) {
+    a(s.pi_, s.pj_, s.walls_, s.shift_, s.meff_, s.reff_, s.hist_, s.x0_, s.y0_, s.free_, s.dvx_,
+      s.dvy_, s.moved_, s.stats_.rebuilds, s.stats_.contacts);
+  }
+  void configure(World& w, const ContactLaw& law) {
     law_ = &law;
     nh_ = law.history_size();
     needs_ = law.needs();
@@ -206,8 +237,9 @@ class Dem2d final : public SolidModel {
     share_grains_ = share_slots_;
     busy_.assign(static_cast<std::size_t>(team_size_), Busy{});
     written_.assign(static_cast<std::size_t>(team_size_), {});
-    build(w);
   }
+
+ public:
 
   // Half kick, drift and the displacement check fused in one pass; the contact forces are
   // zeroed on the way (the next compute_forces accumulates into them).
@@ -780,8 +812,13 @@ class Dem2d final : public SolidModel {
       free_[i] = w.inv_m[i] > 0.0 ? 1.0 : 0.0;  // gravity and damping act on grains with a mass
     }
     moved_ = false;
-    // 7. threads: each grain's slots in ascending order (the pull's addition order), then the
-    //    per-thread ranges (split)
+    index_slots(n);
+    ++stats_.rebuilds;
+  }
+
+  // 7. threads: each grain's slots in ascending order (the pull's addition order), then the
+  //    per-thread ranges (split)
+  void index_slots(std::size_t n) {
     if (team_size_ > 1) {
       const std::size_t np = pi_.size();
       adj_off_.assign(n + 1, 0);
@@ -805,7 +842,6 @@ class Dem2d final : public SolidModel {
         slot_tj_.resize(np);
       }
     }
-    ++stats_.rebuilds;
   }
 
   double skin_;

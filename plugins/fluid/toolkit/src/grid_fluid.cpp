@@ -87,6 +87,18 @@ void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
              grid_.dx(), grid_.dy(), perm_->describe());
 }
 
+void GridFluid::save_grid_state(StateOut& o) const {
+  o(level_, grid_, p_, kappa_, div_, gx_, gy_, buoy_, check_td_, check_de_, check_D_);
+}
+
+void GridFluid::restore_grid_state(const PermeabilityLaw* permeability, StateIn& in) {
+  perm_ = permeability;
+  if (!perm_) throw Error("[fluid] " + name_ + ": needs a [permeability] section");
+  in(level_, grid_, p_, kappa_, div_, gx_, gy_, buoy_, check_td_, check_de_, check_D_);
+  if (p_.size() != grid_.size() || kappa_.size() != grid_.size())
+    throw Error(in.what() + ": the pressure field does not fit the grid");
+}
+
 void GridFluid::update(World& w, double t, double dt) {
   grid_.deposit(w);
   perm_->evaluate(grid_.phi().data(), grid_.r2().data(), kappa_.data(), grid_.size());

@@ -176,6 +176,10 @@ struct PressureDiffusion::Cvode {
   SUNMatrix A = nullptr;
   SUNLinearSolver LS = nullptr;
   std::string last_error;
+  Cvode() = default;
+  Cvode(const Cvode&) = delete;
+  Cvode& operator=(const Cvode&) = delete;
+  ~Cvode();
 
   static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* ud) {
     auto* self = static_cast<PressureDiffusion*>(ud);
@@ -227,40 +231,65 @@ struct PressureDiffusion::Cvode {
 
 PressureDiffusion::PressureDiffusion(const FluidGrid& grid, double beta, double eta, double rtol,
                                      double atol, long max_steps, SourceMode mode)
-    : g_(grid), beta_(beta), eta_(eta), mode_(mode), cv_(std::make_unique<Cvode>()) {
-  const auto n = static_cast<sunindextype>(g_.size());
+    : g_(grid), beta_(beta), eta_(eta), rtol_(rtol), atol_(atol), max_steps_(max_steps), mode_(mode) {
   p_.assign(g_.size(), 0.0);
   source_.assign(g_.size(), 0.0);
   source_prev_.assign(g_.size(), 0.0);
   storage_.assign(g_.size(), beta_);
   op_.assemble(g_, std::vector<double>(g_.size(), 0.0), eta_);
+  make_cvode();
+}
+
+PressureDiffusion::Cvode::~Cvode() {
+  if (mem) CVodeFree(&mem);
+  if (LS) SUNLinSolFree(LS);
+  if (A) SUNMatDestroy(A);
+  if (y) N_VDestroy(y);
+  if (ctx) SUNContext_Free(&ctx);
+}
+
+void PressureDiffusion::make_cvode() {
+  cv_.reset();
+  cv_ = std::make_unique<Cvode>();
+  const auto n = static_cast<sunindextype>(g_.size());
   auto check = [](bool ok, const char* what) {
     if (!ok) throw Error(std::string("CVODE set-up failed: ") + what);
   };
   check(SUNContext_Create(nullptr, &cv_->ctx) == 0, "SUNContext_Create");
   cv_->y = N_VNew_Serial(n, cv_->ctx);
   check(cv_->y, "N_VNew_Serial");
+  N_VConst(0.0, cv_->y);
   cv_->mem = CVodeCreate(CV_BDF, cv_->ctx);
   check(cv_->mem, "CVodeCreate");
   check(CVodeSetErrHandlerFn(cv_->mem, &Cvode::on_error, cv_.get()) == CV_SUCCESS, "error handler");
   check(CVodeInit(cv_->mem, &Cvode::rhs, 0.0, cv_->y) == CV_SUCCESS, "CVodeInit");
   check(CVodeSetUserData(cv_->mem, this) == CV_SUCCESS, "CVodeSetUserData");
-  check(CVodeSStolerances(cv_->mem, rtol, atol) == CV_SUCCESS, "tolerances");
-  check(CVodeSetMaxNumSteps(cv_->mem, max_steps) == CV_SUCCESS, "max steps");
+  check(CVodeSStolerances(cv_->mem, rtol_, atol_) == CV_SUCCESS, "tolerances");
+  check(CVodeSetMaxNumSteps(cv_->mem, max_steps_) == CV_SUCCESS, "max steps");
   cv_->A = SUNSparseMatrix(n, n, 5 * n, CSR_MAT, cv_->ctx);
   check(cv_->A, "SUNSparseMatrix");
   cv_->LS = SymmetricLdlt::create(cv_->ctx, &storage_);
   check(cv_->LS, "linear solver");
   check(CVodeSetLinearSolver(cv_->mem, cv_->LS, cv_->A) == CV_SUCCESS, "linear solver");
   check(CVodeSetJacFn(cv_->mem, &Cvode::jac) == CV_SUCCESS, "Jacobian");
+  fresh_ = false;
 }
 
-PressureDiffusion::~PressureDiffusion() {
-  if (cv_->mem) CVodeFree(&cv_->mem);
-  if (cv_->LS) SUNLinSolFree(cv_->LS);
-  if (cv_->A) SUNMatDestroy(cv_->A);
-  if (cv_->y) N_VDestroy(cv_->y);
-  if (cv_->ctx) SUNContext_Free(&cv_->ctx);
+PressureDiffusion::~PressureDiffusion() = default;
+
+void PressureDiffusion::save(StateOut& o) {
+  o(p_, source_, source_prev_, storage_, t_from_, t_to_, h_last_, stats_);
+  started_ = false;  // a restart point: the next advance begins from p_ with a new integrator
+  fresh_ = true;
+}
+
+void PressureDiffusion::load(StateIn& in) {
+  in(p_, source_, source_prev_, storage_, t_from_, t_to_, h_last_, stats_);
+  if (p_.size() != g_.size() || source_.size() != g_.size() || source_prev_.size() != g_.size() ||
+      storage_.size() != g_.size())
+    throw Error(in.what() + ": the pore-pressure state does not fit the grid");
+  started_ = false;
+  fresh_ = true;
 }
 
 void PressureDiffusion::set_coefficients(const std::vector<double>& phi,
@@ -281,6 +310,7 @@ void PressureDiffusion::set_source(const std::vector<double>& s) {
 
 void PressureDiffusion::advance(double t0, double t1) {
   if (!(t1 > t0)) return;
+  if (fresh_) make_cvode();
   double* y = N_VGetArrayPointer(cv_->y);
   const bool restart = mode_ == SourceMode::Restart || !started_;
   t_from_ = t0;
@@ -365,6 +395,11 @@ void DrainedPressure::set_permeability(const std::vector<double>& kappa) {
       change = std::max(change, std::abs(kappa[k] - kappa_factored_[k]) / kappa_factored_[k]);
     if (change <= tol_) return;  // reuse the factorisation
   }
+  factorize(kappa);
+  ++factorizations_;
+}
+
+void DrainedPressure::factorize(const std::vector<double>& kappa) {
   impl_->op.assemble(g_, kappa, eta_);
   std::vector<Eigen::Triplet<double>> t;
   t.reserve(5 * g_.size());
@@ -381,7 +416,15 @@ void DrainedPressure::set_permeability(const std::vector<double>& kappa) {
   if (impl_->ldlt.info() != Eigen::Success)
     throw Error("drained pressure: factorisation of the Poisson operator failed");
   kappa_factored_ = kappa;
-  ++factorizations_;
+}
+
+void DrainedPressure::save(StateOut& o) const { o(p_, kappa_factored_, factorizations_, solves_); }
+
+void DrainedPressure::load(StateIn& in) {
+  in(p_, kappa_factored_, factorizations_, solves_);
+  if (p_.size() != g_.size() || (!kappa_factored_.empty() && kappa_factored_.size() != g_.size()))
+    throw Error(in.what() + ": the drained pressure state does not fit the grid");
+  if (!kappa_factored_.empty()) factorize(std::vector<double>(kappa_factored_));
 }
 
 void DrainedPressure::solve(const std::vector<double>& source) {

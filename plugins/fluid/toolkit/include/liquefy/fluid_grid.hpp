@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "liquefy/options.hpp"
+#include "liquefy/state.hpp"
 #include "liquefy/world.hpp"
 
 namespace spdlog {
@@ -99,6 +100,15 @@ class FluidGrid {
   std::size_t nx_ = 0, ny_ = 0;
   double width_ = 0, level_ = 0, dx_ = 0, dy_ = 0, d_mean_ = 0;
   std::vector<double> phi_, usx_, usy_, r2_, vol_;
+
+  // Checkpoints: the geometry and the fields of the last deposit() (diagnostics read them
+  // between coupling steps).
+  template <class A, class S>
+  static void fields(A& a, S& g) {
+    a(g.nx_, g.ny_, g.width_, g.level_, g.dx_, g.dy_, g.d_mean_, g.phi_, g.usx_, g.usy_, g.r2_, g.vol_);
+  }
+  friend void state_fields(StateOut& a, const FluidGrid& g) { fields(a, g); }
+  friend void state_fields(StateIn& a, FluidGrid& g) { fields(a, g); }
 };
 
 }  // namespace liquefy

@@ -46,6 +46,7 @@ class GridFluid : public FluidModel, public FluidFields {
     return perm_ ? perm_->at(phi, r2) : 0.0;
   }
   const std::vector<double>& kappa() const { return kappa_; }
+  bool checkpoints() const override { return true; }
   const std::vector<double>& source() const { return div_; }
 
  protected:
@@ -66,6 +67,11 @@ class GridFluid : public FluidModel, public FluidFields {
     bool grains = false, assumed_phi0 = false;
   };
   CheckState check_state(const FluidCheckInput& in) const;
+
+  // Checkpoints: the level, the grid and its fields, P' and the coupling's fields; a subclass
+  // adds its solver's state after them.
+  void save_grid_state(StateOut& o) const;
+  void restore_grid_state(const PermeabilityLaw* permeability, StateIn& in);
 
  private:
   std::string name_;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "liquefy/fluid_grid.hpp"
+#include "liquefy/state.hpp"
 
 namespace liquefy {
 
@@ -59,12 +60,23 @@ class PressureDiffusion {
   const DiffusionStats& stats() const { return stats_; }
   const FvOperator& op() const { return op_; }
   const std::vector<double>& storage() const { return storage_; }
+  // Checkpoints. CVODE's history (its Nordsieck array, step and order) cannot be saved, so a
+  // checkpoint is a restart point: save() writes P', the source samples and the counters, and
+  // the next advance starts a fresh integrator from that state (as after set_pressure), here
+  // and in the run resumed by load(). A resumed run thus matches the uninterrupted one bit for
+  // bit; a run with checkpoints differs from one without by a restart of the integrator at each
+  // checkpoint (within rtol, like any restart).
+  void save(StateOut& o);
+  void load(StateIn& in);
 
  private:
   struct Cvode;
   friend struct Cvode;
+  void make_cvode();
   const FluidGrid& g_;
-  double beta_, eta_;
+  double beta_, eta_, rtol_, atol_;
+  long max_steps_;
+  bool fresh_ = false;  // make a new integrator at the next advance (after a checkpoint)
   std::vector<double> p_, source_, source_prev_, storage_;
   SourceMode mode_;
   bool started_ = false;
@@ -87,9 +99,14 @@ class DrainedPressure {
   const std::vector<double>& pressure() const { return p_; }
   long factorizations() const { return factorizations_; }
   long solves() const { return solves_; }
+  // Checkpoints: P', the counters and the permeability that was factorised (factorised again on
+  // load: the same matrix, the same factor).
+  void save(StateOut& o) const;
+  void load(StateIn& in);
 
  private:
   struct Impl;
+  void factorize(const std::vector<double>& kappa);
   const FluidGrid& g_;
   double eta_, tol_;
   std::vector<double> p_, kappa_factored_;

@@ -15,6 +15,7 @@
 
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/roles.hpp"
+#include "liquefy/state.hpp"
 
 namespace liquefy {
 
@@ -22,6 +23,8 @@ struct RowProfiles {
   std::vector<double> y, usx, usy, phi, p, grad_ratio;
   std::size_t rows() const { return y.size(); }
   void resize(std::size_t n);  // all fields to n zeros
+  friend void state_fields(StateOut& a, const RowProfiles& r) { a(r.y, r.usx, r.usy, r.phi, r.p, r.grad_ratio); }
+  friend void state_fields(StateIn& a, RowProfiles& r) { a(r.y, r.usx, r.usy, r.phi, r.p, r.grad_ratio); }
 };
 
 // The profiles of a grid whose deposit() is current; `pressure` may be null (HPP).
@@ -66,6 +69,12 @@ class WindowedProfiles {
   std::size_t count_ = 0, last_count_ = 0;
   RowProfiles sum_, mean_;
   std::vector<double> sum_sq_, rms_;
+  template <class A, class S>
+  static void fields(A& a, S& w) {
+    a(w.window_, w.open_, w.t_end_, w.t_mid_, w.sum_t_, w.count_, w.last_count_, w.sum_, w.mean_, w.sum_sq_, w.rms_);
+  }
+  friend void state_fields(StateOut& a, const WindowedProfiles& w) { fields(a, w); }
+  friend void state_fields(StateIn& a, WindowedProfiles& w) { fields(a, w); }
 };
 
 }  // namespace liquefy
