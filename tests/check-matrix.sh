@@ -134,6 +134,17 @@ cat "$work/int1.log"
 if grep -q '"status": "crashed"' "$work"/int/main/*/cell.json 2>/dev/null; then fail "an interrupted cell was recorded as crashed"; fi
 "$cli" matrix "$work/long.ini" --out "$work/int" -j 2 > "$work/int2.log" 2>&1 || true
 grep -q "5/5 cells completed" "$work/int2.log" || { cat "$work/int2.log"; fail "the interrupted matrix did not complete on resume"; }
+# a cell stopped by SIGINT wrote a checkpoint and continued from it; every cell equals the same
+# cell of the matrix above (killed, rerun or never stopped): HPP resumes bit for bit
+for log in "$work"/int/main/*/log.txt; do
+  if grep -q "interrupted at t = .* by SIGINT" "$log"; then
+    grep -q "resumed from .*checkpoint.bin at t = " "$log" || fail "the interrupted cell $(dirname "$log") did not resume from its checkpoint"
+    echo "resumed: $(dirname "$log")"
+  fi
+done
+for d in "$work"/long/main/*/; do
+  cmp "$d/compaction.csv" "$work/int/main/$(basename "$d")/compaction.csv" || fail "cell $(basename "$d") differs between the two matrices"
+done
 
 # ---- a changed input reruns only the cells it affects
 sed -i 's/driver.gamma = 0.1, 0.15, 0.2, 0.25, 0.3/driver.gamma = 0.1, 0.15, 0.2, 0.25, 0.35/' "$work/long.ini"

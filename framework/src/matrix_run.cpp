@@ -12,6 +12,7 @@
 #include <csignal>
 #include <cstring>
 #include <fstream>
+#include <iterator>
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -894,13 +895,36 @@ int run_one_cell(const Matrix& m, const MatrixCell& c, const Folder& f, const Pl
               << ")\n";
     return 0;
   }
-  // A stale folder (other inputs, or a run that stopped) is the matrix's own: replaced.
-  fs::remove_all(dir, ec);
-  if (ec) throw Error("cannot replace the cell folder " + dir.string() + ": " + ec.message());
   CellRecord r{"running", "", p.hash, 0};
   const auto t0 = Clock::now();
   int code = 0;
-  try {
+  // A cell that stopped part way (SIGTERM from a batch system's time limit, Ctrl-C, a SIGKILL
+  // after a checkpoint) with these very inputs continues from its checkpoint.
+  bool resumed = false;
+  if (resumable(dir)) {
+    std::ifstream in(dir / "resolved.ini");
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (text == p.resolved.to_ini()) {
+      try {
+        resume_run(dir, reg, true);
+        r.status = "completed";
+        resumed = true;
+      } catch (const ResumeRefused& e) {
+        std::cerr << "matrix: cell " << c.stage << "/" << c.name << ": " << e.what()
+                  << "; running it again from the start\n";
+      } catch (const std::exception& e) {
+        r.status = "failed";
+        r.error = e.what();
+        code = 1;
+        resumed = true;
+        std::cerr << "liquefy: error: " << e.what() << "\n";
+      }
+    }
+  }
+  if (!resumed) try {
+    // A stale folder (other inputs, or a run that stopped) is the matrix's own: replaced.
+    fs::remove_all(dir, ec);
+    if (ec) throw Error("cannot replace the cell folder " + dir.string() + ": " + ec.message());
     Summary s = run_resolved(p.resolved, reg, dir, false, true);
     r.status = "completed";
   } catch (const std::exception& e) {

@@ -192,33 +192,43 @@ bool resumable(const fs::path& run_dir) {
 }
 
 Summary resume_run(const fs::path& run_dir, const PluginRegistry& registry, bool quiet) {
-  std::error_code ec;
-  if (!fs::is_directory(run_dir, ec))
-    throw Error("resume " + run_dir.string() + ": no such run folder");
-  const FileLock held(run_dir / ".run.lock", true);
-  if (!held.ok())
-    throw Error("run folder " + run_dir.string() + " is in use by a running run; wait for it");
-  const fs::path ckpt = run_dir / "checkpoint.bin";
-  if (!fs::is_regular_file(ckpt, ec)) {
-    std::string why = "it holds no checkpoint.bin";
-    std::ifstream sj(run_dir / "summary.json");
-    const std::string text((std::istreambuf_iterator<char>(sj)), std::istreambuf_iterator<char>());
-    if (text.find("\"status\": \"completed\"") != std::string::npos) why = "it completed";
-    throw Error("resume " + run_dir.string() + ": nothing to resume, " + why +
-                " (checkpoints are written every [run] checkpoint_interval and when SIGTERM or SIGINT stops a run)");
+  std::optional<FileLock> held;
+  std::optional<CheckpointFile> checkpoint;
+  std::optional<ResolvedScenario> resolved;
+  std::optional<Simulation> sim;
+  std::shared_ptr<spdlog::logger> log;
+  try {  // everything that can refuse, before the folder is touched
+    std::error_code ec;
+    if (!fs::is_directory(run_dir, ec)) throw Error("resume " + run_dir.string() + ": no such run folder");
+    held.emplace(run_dir / ".run.lock", true);
+    if (!held->ok())
+      throw Error("run folder " + run_dir.string() + " is in use by a running run; wait for it");
+    const fs::path ckpt = run_dir / "checkpoint.bin";
+    if (!fs::is_regular_file(ckpt, ec)) {
+      std::string why = "it holds no checkpoint.bin";
+      std::ifstream sj(run_dir / "summary.json");
+      const std::string text((std::istreambuf_iterator<char>(sj)), std::istreambuf_iterator<char>());
+      if (text.find("\"status\": \"completed\"") != std::string::npos) why = "it completed";
+      throw Error("resume " + run_dir.string() + ": nothing to resume, " + why +
+                  " (checkpoints are written every [run] checkpoint_interval and when SIGTERM or SIGINT stops a run)");
+    }
+    if (!fs::is_regular_file(run_dir / "resolved.ini", ec))
+      throw Error("resume " + run_dir.string() + ": resolved.ini is missing (the scenario the run was started with)");
+    checkpoint.emplace(CheckpointFile::read(ckpt));
+    resolved.emplace(resolve_scenario(load_scenario(run_dir / "resolved.ini"), registry));
+    auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
+    log = std::make_shared<spdlog::logger>("liquefy", console);
+    if (quiet) console->set_level(spdlog::level::warn);
+    sim.emplace(*resolved, registry, log);
+    sim->check_checkpoint(run_dir, *checkpoint);
+  } catch (const ResumeRefused&) {
+    throw;
+  } catch (const Error& e) {
+    throw ResumeRefused(e.what());
   }
-  if (!fs::is_regular_file(run_dir / "resolved.ini", ec))
-    throw Error("resume " + run_dir.string() + ": resolved.ini is missing (the scenario the run was started with)");
-  const CheckpointFile checkpoint = CheckpointFile::read(ckpt);
-  RawScenario raw = load_scenario(run_dir / "resolved.ini");
-  ResolvedScenario resolved = resolve_scenario(raw, registry);
-  auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
-  auto log = std::make_shared<spdlog::logger>("liquefy", console);
-  if (quiet) console->set_level(spdlog::level::warn);
-  Simulation sim(resolved, registry, log);
-  sim.log_to(run_dir / "log.txt");  // appended to
+  sim->log_to(run_dir / "log.txt");  // appended to
   log->info("resuming the run in {}", run_dir.string());
-  return sim.resume(run_dir, checkpoint);
+  return sim->resume(run_dir, *checkpoint);
 }
 
 }  // namespace liquefy

@@ -187,6 +187,16 @@ void check_meta(const Simulation::Impl& I, const fs::path& run_dir, const Checkp
 
 }  // namespace
 
+void Simulation::check_checkpoint(const fs::path& run_dir, const CheckpointFile& checkpoint) const {
+  try {
+    check_meta(*impl_, run_dir, checkpoint);
+  } catch (const ResumeRefused&) {
+    throw;
+  } catch (const Error& e) {
+    throw ResumeRefused(e.what());
+  }
+}
+
 Summary Simulation::run(const fs::path& run_dir, const std::function<void()>& started) {
   return run_or_resume(run_dir, started, nullptr);
 }

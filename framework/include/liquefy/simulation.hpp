@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "liquefy/error.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/registry.hpp"
 #include "liquefy/scenario.hpp"
@@ -68,6 +69,8 @@ class Simulation {
   // Continues the run in run_dir from its checkpoint (written by this build with this scenario,
   // RUN/resolved.ini): CSVs cut back to the checkpoint and appended to, the summary rewritten.
   Summary resume(const std::filesystem::path& run_dir, const CheckpointFile& checkpoint);
+  // Throws ResumeRefused when this build and scenario cannot resume the checkpoint.
+  void check_checkpoint(const std::filesystem::path& run_dir, const CheckpointFile& checkpoint) const;
 
   struct Impl;  // the scheduler's parts (framework/src/simulation_impl.hpp)
 
@@ -90,6 +93,12 @@ Summary run_scenario(const RunRequest& req, const PluginRegistry& registry);
 // The same for a scenario already resolved (a matrix cell): `out` is replaced when `force`.
 Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& registry,
                      const std::filesystem::path& out, bool force, bool quiet);
+// resume_run's refusal before anything ran (no checkpoint, another build, an edited
+// resolved.ini, a damaged file): the run folder is as it was.
+class ResumeRefused : public Error {
+ public:
+  using Error::Error;
+};
 // `liquefy resume RUN`: continues a stopped run (SIGKILL, SIGTERM, a time limit) from
 // RUN/checkpoint.bin, with RUN/resolved.ini; refuses a run that completed, holds no checkpoint,
 // or is running.
