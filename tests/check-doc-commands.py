@@ -7,13 +7,14 @@ drift from the CLI. In each fenced code block, a line starting with `build/bin/l
                          preparation scenario (prepare-*.ini, minutes of deposit) is checked
   liquefy matrix F ...   --list into a scratch folder (every cell validated; the runner itself
                          is tested by the matrix_* tests)
+  liquefy resume RUN ...  on a run of the small test layer killed after its first checkpoint
   liquefy check/describe/plugins/verify/--version   as written
   a synopsis (SCENARIO, FILE, NAME, DIR, [...])     every --option it names exists in the usage
   tools/NAME ...         every --option it names exists in `tools/NAME --help` (the tools run
                          on real data in plot_tools, plot_matrix, work_precision, ...)
 
    check-doc-commands.py SOURCE_DIR CLI SCRATCH DOC..."""
-import os, re, shlex, subprocess, sys
+import os, re, shlex, subprocess, sys, time
 
 src, cli, scratch = sys.argv[1:4]
 docs = sys.argv[4:]
@@ -65,6 +66,18 @@ def liquefy(cmd, where):
             k = rest.index("-j")
             del rest[k:k + 2]
         run([cli, "matrix"] + rest + ["--list", "--out", out], where)
+    elif sub == "resume":
+        # a run stopped part way to resume: the small test layer, SIGKILLed after its first
+        # checkpoint, then the command as written with that folder
+        d = os.path.join(scratch, f"resume{ran}")
+        p = subprocess.Popen([cli, "run", os.path.join(src, "tests/data/small-layer.ini"), "--set",
+                              "run.duration=0.1", "--set", "run.checkpoint_interval=0.002", "--out", d,
+                              "--force", "--quiet"], stderr=subprocess.DEVNULL)
+        while p.poll() is None and not os.path.exists(os.path.join(d, "checkpoint.bin")):
+            time.sleep(0.005)
+        p.kill()
+        p.wait()
+        run([cli, "resume", d] + [w for w in words[2:]], where)
     else:
         run([cli] + words, where)
 

@@ -252,6 +252,19 @@ std::string check_report(const Simulation::Impl& I, const CheckFigures& F) {
     o << "estimated wall  " << format_hms(F.estimated_wall_s) << " on one thread (at "
       << F.estimated_rate << " particle-steps/s, excluding initialisation)"
       << (F.calibration_note.empty() ? "" : "; " + F.calibration_note) << "\n";
+  const double ci = I.run.real("checkpoint_interval");
+  if (!I.not_checkpointable.empty()) {
+    o << "checkpoints     not possible: ";
+    for (std::size_t k = 0; k < I.not_checkpointable.size(); ++k)
+      o << (k ? ", " : "") << I.not_checkpointable[k];
+    o << " cannot save its state (SIGTERM only flushes the outputs)\n";
+  } else if (ci > 0) {
+    o << "checkpoints     every " << ci << " s of simulated time ("
+      << static_cast<long long>(std::floor(F.duration / ci * (1 + 1e-12))) << " in the run) into RUN/checkpoint.bin, "
+      << "and at SIGTERM/SIGINT; `liquefy resume RUN` continues\n";
+  } else {
+    o << "checkpoints     at SIGTERM/SIGINT only ([run] checkpoint_interval = 0); `liquefy resume RUN` continues\n";
+  }
   if (!I.fluid_report.empty()) o << I.fluid_report;
   for (const auto& d : s.disabled) o << "disabled        [" << d << "] by plugin = none\n";
   for (const auto& d : s.dropped) o << "dropped key     " << d << "\n";
