@@ -7,6 +7,8 @@
 
 #include <cmath>
 #include <csignal>
+#include <fstream>
+#include <iterator>
 #include <optional>
 #include <sstream>
 
@@ -152,10 +154,16 @@ void times_fields(A& a, T& t) {
 // scenario (RUN/resolved.ini, unedited) and the very plugin libraries that wrote it.
 std::string meta_state(const Simulation::Impl& I, const fs::path& run_dir) {
   StateOut o;
-  o(std::string(version()), std::string(commit()), kAbiVersion, sha256_file(run_dir / "resolved.ini"));
-  std::vector<std::pair<std::string, std::string>> libs;
+  std::ifstream in(run_dir / "resolved.ini", std::ios::binary);
+  const std::string ini((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  o(std::string(version()), std::string(commit()), kAbiVersion, ini);
+  // each plugin section's library: path and SHA-256
+  std::vector<std::pair<std::string, std::pair<std::string, std::string>>> libs;
   for (const auto& sec : I.scenario.sections)
-    if (sec.plugin) libs.emplace_back(sec.name, sha256_file(fs::absolute(sec.plugin->library)));
+    if (sec.plugin) {
+      const fs::path lib = fs::absolute(sec.plugin->library);
+      libs.push_back({sec.name, {lib.string(), sha256_file(lib)}});
+    }
   o(libs);
   return o.bytes();
 }
@@ -164,7 +172,7 @@ void check_meta(const Simulation::Impl& I, const fs::path& run_dir, const Checkp
   StateIn in = c.section("meta");
   std::string ver, com, ini;
   int abi = 0;
-  std::vector<std::pair<std::string, std::string>> libs;
+  std::vector<std::pair<std::string, std::pair<std::string, std::string>>> libs;
   in(ver, com, abi, ini, libs);
   in.finish();
   const std::string where = (run_dir / "checkpoint.bin").string();
@@ -172,16 +180,19 @@ void check_meta(const Simulation::Impl& I, const fs::path& run_dir, const Checkp
     throw Error(where + ": written by liquefy " + ver + " (commit " + com + ", plugin ABI " + std::to_string(abi) +
                 "); this is " + version() + " (commit " + commit() +
                 "): resume it with the build that wrote it (a resumed run continues bit for bit only on the same code)");
-  if (ini != sha256_file(run_dir / "resolved.ini"))
+  std::ifstream ini_now(run_dir / "resolved.ini", std::ios::binary);
+  if (ini != std::string((std::istreambuf_iterator<char>(ini_now)), std::istreambuf_iterator<char>()))
     throw Error((run_dir / "resolved.ini").string() + " was changed after the checkpoint was written "
                 "(resume continues the run that wrote it; to run something else, start a new run)");
-  for (const auto& [sec, digest] : libs) {
+  for (const auto& [sec, lib] : libs) {
     const auto* r = I.scenario.find(sec);
     const std::string now = r && r->plugin ? sha256_file(fs::absolute(r->plugin->library)) : "";
-    if (now != digest)
-      throw Error(where + ": [" + sec + "] was written by another build of its plugin library" +
-                  (r && r->plugin ? " than " + fs::absolute(r->plugin->library).string() : std::string()) +
-                  " (its SHA-256 differs): resume with the libraries that wrote it");
+    if (now != lib.second)
+      throw Error(where + ": [" + sec + "] was written by the plugin library " + lib.first + " (SHA-256 " +
+                  lib.second.substr(0, 12) + "...); this run would load " +
+                  (r && r->plugin ? fs::absolute(r->plugin->library).string() + " (SHA-256 " + now.substr(0, 12) + "...)"
+                                  : std::string("no plugin for it")) +
+                  ": resume with the libraries that wrote it");
   }
 }
 
