@@ -163,5 +163,12 @@ TEST_CASE("a plugin that cannot save its state refuses checkpoint_interval, nami
   CHECK_THAT(ok.out, Contains("checkpoints     not possible: [diagnostic.boom] test-crashing"));
   const auto built_in = test::cli("check " + test::data("small-layer.ini") + " --set run.checkpoint_interval=0.001");
   CHECK(built_in.status == 0);
-  CHECK_THAT(built_in.out, Contains("checkpoints     every 0.001 s of simulated time (4 in the run)"));
+  CHECK_THAT(built_in.out, Contains("checkpoints     every 0.001 s of simulated time (3 in the run)"));
+  // as many as the run writes (none at its end); a completed run keeps none
+  const std::string dir = test::temp_dir("checkpoint-count");
+  const auto run = test::cli("run " + test::data("small-layer.ini") + " --set run.checkpoint_interval=0.001 --out " +
+                             dir + "/run --quiet");
+  REQUIRE(run.status == 0);
+  CHECK_THAT(test::slurp(dir + "/run/summary.json"), Contains("\"checkpoints_written\": 3"));
+  CHECK_FALSE(std::filesystem::exists(dir + "/run/checkpoint.bin"));
 }

@@ -3,6 +3,8 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 
@@ -18,11 +20,11 @@ constexpr std::size_t kDigest = 64;  // hex SHA-256 of everything before it
 
 void put_size(std::string& s, std::uint64_t n) { s.append(reinterpret_cast<const char*>(&n), sizeof n); }
 
-void fsync_path(const fs::path& p, int flags) {
+bool fsync_path(const fs::path& p, int flags) {
   const int fd = ::open(p.c_str(), flags | O_CLOEXEC);
-  if (fd < 0) return;
-  ::fsync(fd);
-  ::close(fd);
+  if (fd < 0) return false;
+  const bool ok = ::fsync(fd) == 0;
+  return ::close(fd) == 0 && ok;
 }
 }  // namespace
 
@@ -52,14 +54,22 @@ void CheckpointFile::write(const fs::path& file) const {
     std::ofstream o(tmp, std::ios::binary | std::ios::trunc);
     o.write(text.data(), static_cast<std::streamsize>(text.size()));
     o.flush();
+    const int err = errno;
+    if (o) o.close();
     if (!o) {
-      o.close();
       std::error_code rm;
       fs::remove(tmp, rm);  // the previous checkpoint stays
-      throw Error("cannot write the checkpoint " + file.string() + " (disk full or permission denied)");
+      throw Error("cannot write the checkpoint " + tmp.string() + ": " + std::strerror(err) +
+                  " (the previous checkpoint stays)");
     }
   }
-  fsync_path(tmp, O_RDONLY);
+  if (!fsync_path(tmp, O_RDONLY)) {  // (on disk before it replaces the previous one)
+    const int err = errno;
+    std::error_code rm;
+    fs::remove(tmp, rm);
+    throw Error("cannot sync the checkpoint " + tmp.string() + ": " + std::strerror(err) +
+                " (the previous checkpoint stays)");
+  }
   std::error_code ec;
   fs::rename(tmp, file, ec);
   if (ec) {

@@ -901,7 +901,7 @@ int run_one_cell(const Matrix& m, const MatrixCell& c, const Folder& f, const Pl
   // A cell that stopped part way (SIGTERM from a batch system's time limit, Ctrl-C, a SIGKILL
   // after a checkpoint) with these very inputs continues from its checkpoint.
   bool resumed = false;
-  if (resumable(dir)) {
+  if (resumable(dir) && !(retry_failed && rec.status == "failed")) {  // (a retry starts afresh)
     std::ifstream in(dir / "resolved.ini");
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     if (text == p.resolved.to_ini()) {

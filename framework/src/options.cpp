@@ -44,10 +44,17 @@ std::string Range::describe() const {
   return "any";
 }
 
+// 12 significant digits, or 17 when 12 would not read back to the same double: resolved.ini
+// reproduces the run (and `liquefy resume` reads it) only with every value exact.
 static std::string fmt_real(double v) {
   std::ostringstream s;
   s.precision(12);
   s << v;
+  if (std::isfinite(v) && std::strtod(s.str().c_str(), nullptr) != v) {
+    s.str(std::string());
+    s.precision(17);
+    s << v;
+  }
   return s.str();
 }
 

@@ -260,7 +260,8 @@ std::string check_report(const Simulation::Impl& I, const CheckFigures& F) {
     o << " cannot save its state (SIGTERM only flushes the outputs)\n";
   } else if (ci > 0) {
     o << "checkpoints     every " << ci << " s of simulated time ("
-      << static_cast<long long>(std::floor(F.duration / ci * (1 + 1e-12))) << " in the run) into RUN/checkpoint.bin, "
+      << std::max(0LL, static_cast<long long>(std::ceil((F.duration - 0.5 * F.dt) / ci)) - 1)
+      << " in the run) into RUN/checkpoint.bin, "
       << "and at SIGTERM/SIGINT; `liquefy resume RUN` continues\n";
   } else {
     o << "checkpoints     at SIGTERM/SIGINT only ([run] checkpoint_interval = 0); `liquefy resume RUN` continues\n";

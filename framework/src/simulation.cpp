@@ -5,8 +5,12 @@
 
 #include <spdlog/sinks/basic_file_sink.h>
 
+#include <dlfcn.h>
+
+#include <algorithm>
 #include <cmath>
 #include <csignal>
+#include <map>
 #include <fstream>
 #include <iterator>
 #include <optional>
@@ -150,9 +154,59 @@ void times_fields(A& a, T& t) {
     t.prior_integrate, t.resumes, t.checkpoints, t.last_checkpoint_t, t.before.rebuilds);
 }
 
+// A file's SHA-256, computed once per process (libraries do not change while they are loaded).
+const std::string& digest_once(const fs::path& p) {
+  static std::map<fs::path, std::string> cache;
+  auto it = cache.find(p);
+  if (it == cache.end()) it = cache.emplace(p, sha256_file(p)).first;
+  return it->second;
+}
+
+// The build that runs: the executable and the framework's libraries (libliquefy*.so beside the
+// core library), path and SHA-256.
+std::vector<std::pair<std::string, std::string>> build_digests() {
+  static const std::vector<std::pair<std::string, std::string>> digests = [] {
+  std::vector<std::pair<std::string, std::string>> out;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) out.emplace_back(exe.string(), sha256_file(exe));
+  Dl_info info;
+  if (::dladdr(reinterpret_cast<void*>(&build_digests), &info) && info.dli_fname) {
+    std::vector<fs::path> libs;
+    for (const auto& e : fs::directory_iterator(fs::absolute(info.dli_fname).parent_path(), ec)) {
+      const std::string n = e.path().filename().string();
+      if (n.rfind("libliquefy", 0) == 0 && n.find(".so") != std::string::npos && e.is_regular_file())
+        libs.push_back(e.path());
+    }
+    std::sort(libs.begin(), libs.end());
+    for (const auto& l : libs) out.emplace_back(l.string(), sha256_file(l));
+  }
+  return out;
+  }();
+  return digests;
+}
+
+// The input files a scenario reads (a packing), path and SHA-256: a checkpoint holds the state
+// the files it was started from gave.
+std::vector<std::pair<std::string, std::string>> input_digests(const Simulation::Impl& I) {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& sec : I.scenario.sections) {
+    const OptionSet& opts = sec.plugin ? sec.plugin->options : run_options();
+    for (const auto& spec : opts.specs()) {
+      if (!spec.input_file || !sec.params.has(spec.name) || sec.params.string(spec.name).empty()) continue;
+      const fs::path p = fs::absolute(sec.params.path(spec.name));
+      std::error_code ec;
+      out.emplace_back("[" + sec.name + "] " + spec.name + " = " + p.string(),
+                       fs::is_regular_file(p, ec) ? sha256_file(p) : std::string("missing"));
+    }
+  }
+  return out;
+}
+
 // What a checkpoint must agree with to be resumed by this process: the run's resolved
-// scenario (RUN/resolved.ini, unedited) and the very plugin libraries that wrote it.
-std::string meta_state(const Simulation::Impl& I, const fs::path& run_dir) {
+// scenario (RUN/resolved.ini, unedited), its input files, the time step and the step count, the
+// very build and plugin libraries that wrote it.
+std::string meta_state(const Simulation::Impl& I, const CheckFigures& F, const fs::path& run_dir) {
   StateOut o;
   std::ifstream in(run_dir / "resolved.ini", std::ios::binary);
   const std::string ini((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -162,18 +216,22 @@ std::string meta_state(const Simulation::Impl& I, const fs::path& run_dir) {
   for (const auto& sec : I.scenario.sections)
     if (sec.plugin) {
       const fs::path lib = fs::absolute(sec.plugin->library);
-      libs.push_back({sec.name, {lib.string(), sha256_file(lib)}});
+      libs.push_back({sec.name, {lib.string(), digest_once(lib)}});
     }
-  o(libs);
+  o(libs, build_digests(), input_digests(I), F.dt, F.steps);
   return o.bytes();
 }
 
-void check_meta(const Simulation::Impl& I, const fs::path& run_dir, const CheckpointFile& c) {
+void check_meta(const Simulation::Impl& I, const CheckFigures& F, const fs::path& run_dir,
+                const CheckpointFile& c) {
   StateIn in = c.section("meta");
   std::string ver, com, ini;
   int abi = 0;
   std::vector<std::pair<std::string, std::pair<std::string, std::string>>> libs;
-  in(ver, com, abi, ini, libs);
+  std::vector<std::pair<std::string, std::string>> build, inputs;
+  double dt = 0;
+  long long steps = 0;
+  in(ver, com, abi, ini, libs, build, inputs, dt, steps);
   in.finish();
   const std::string where = (run_dir / "checkpoint.bin").string();
   if (abi != kAbiVersion || com != commit())
@@ -186,7 +244,7 @@ void check_meta(const Simulation::Impl& I, const fs::path& run_dir, const Checkp
                 "(resume continues the run that wrote it; to run something else, start a new run)");
   for (const auto& [sec, lib] : libs) {
     const auto* r = I.scenario.find(sec);
-    const std::string now = r && r->plugin ? sha256_file(fs::absolute(r->plugin->library)) : "";
+    const std::string now = r && r->plugin ? digest_once(fs::absolute(r->plugin->library)) : "";
     if (now != lib.second)
       throw Error(where + ": [" + sec + "] was written by the plugin library " + lib.first + " (SHA-256 " +
                   lib.second.substr(0, 12) + "...); this run would load " +
@@ -194,13 +252,32 @@ void check_meta(const Simulation::Impl& I, const fs::path& run_dir, const Checkp
                                   : std::string("no plugin for it")) +
                   ": resume with the libraries that wrote it");
   }
+  if (build != build_digests()) {
+    std::string was;
+    for (const auto& [path, digest] : build) was += (was.empty() ? "" : ", ") + path;
+    throw Error(where + ": written by another build of liquefy (" + was +
+                ": their SHA-256 differ from this one's): resume with the build that wrote it");
+  }
+  const auto now = input_digests(I);
+  for (std::size_t k = 0; k < inputs.size(); ++k)
+    if (k >= now.size() || now[k] != inputs[k])
+      throw Error(where + ": the input file " + inputs[k].first +
+                  " changed after the checkpoint was written (its SHA-256 differs): the run's state "
+                  "comes from the old file; start a new run");
+  if (dt != F.dt || steps != F.steps) {
+    std::ostringstream m;
+    m.precision(17);
+    m << where << ": the checkpoint's run has dt = " << dt << " s and " << steps << " steps, this one "
+      << F.dt << " s and " << F.steps << " (the scenario resolves differently now)";
+    throw Error(m.str());
+  }
 }
 
 }  // namespace
 
 void Simulation::check_checkpoint(const fs::path& run_dir, const CheckpointFile& checkpoint) const {
   try {
-    check_meta(*impl_, run_dir, checkpoint);
+    check_meta(*impl_, figures_, run_dir, checkpoint);
   } catch (const ResumeRefused&) {
     throw;
   } catch (const Error& e) {
@@ -277,7 +354,25 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
     next_checkpoint = checkpoint_every;
   } else {
     // ---- resumed: everything as the checkpoint left it, no initialisation, no priming ----
-    check_meta(I, run_dir, *cp);
+    // Everything that can refuse comes before the run folder is touched (ResumeRefused).
+    try {
+    check_meta(I, F, run_dir, *cp);
+    {
+      // the run folder's CSVs (the diagnostics' series and files of their own) must still hold
+      // what they held at the checkpoint: they are cut back to it, never grown
+      StateIn in = cp->section("files");
+      std::vector<std::pair<std::string, std::uintmax_t>> files;
+      in(files);
+      in.finish();
+      for (const auto& [name, bytes] : files) {
+        std::error_code ec;
+        const std::uintmax_t now = fs::file_size(run_dir / name, ec);
+        if (ec || now < bytes)
+          throw Error((run_dir / name).string() + ": " + (ec ? std::string("missing") : std::to_string(now) + " bytes") +
+                      ", the checkpoint expects at least " + std::to_string(bytes) +
+                      " (removed or cut short after the checkpoint; the run cannot resume)");
+      }
+    }
     {
       StateIn in = cp->section("world");
       world_fields(in, w);
@@ -310,6 +405,11 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
       restore("driver", [&](StateIn& in) { I.driver->load_state(in); });
     }
     if (I.fluid) restore("fluid", [&](StateIn& in) { I.fluid->restore(w, I.permeability.get(), in); });
+    } catch (const ResumeRefused&) {
+      throw;
+    } catch (const Error& e) {
+      throw ResumeRefused(e.what());
+    }
     stepper_slot.emplace(w, *I.solid, I.dt);
     stepper_slot->set_driver(I.driver.get());
     stepper_slot->set_fluid(I.fluid.get(), I.fluid_every);
@@ -318,6 +418,20 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
              w.step, F.steps);
   }
   Stepper& stepper = *stepper_slot;
+  // (known once the plugins are set up)
+  bool exact_checkpoints = true;
+  std::string inexact_plugin;  // "[fluid] dpp's solver"
+  {
+    auto exact = [&](const Plugin* p, const std::string& sec) {
+      if (!p || p->checkpoints_exact() || !exact_checkpoints) return;
+      exact_checkpoints = false;
+      const auto* r = I.scenario.find(sec);
+      inexact_plugin = "[" + sec + "] " + (r && r->plugin ? r->plugin->manifest->name : "") + "'s solver";
+    };
+    exact(I.solid.get(), "solid");
+    exact(I.fluid.get(), "fluid");
+    for (const auto& d : I.diags.entries) exact(d.obj.get(), "diagnostic." + d.name);
+  }
   const Summary start_summary = summary;  // what a checkpoint keeps of the summary
 
   // The summary's space is set aside before any output: a disk that fills up during the run
@@ -350,7 +464,7 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
   auto write_checkpoint = [&] {
     const auto t0 = Clock::now();
     CheckpointFile c;
-    c.add("meta", meta_state(I, run_dir));
+    c.add("meta", meta_state(I, F, run_dir));
     RunTimes t = times;
     const SolidStats now = I.solid->stats();
     t.prior_run_wall += std::chrono::duration<double>(Clock::now() - t_start).count();
@@ -387,7 +501,18 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
     plugin("permeability", I.permeability.get());
     plugin("driver", I.driver.get());
     plugin("fluid", I.fluid.get());
-    I.diags.save(c);
+    I.diags.save(c);  // (flushes every CSV: their lengths are final now)
+    {
+      std::vector<std::pair<std::string, std::uintmax_t>> files;
+      std::error_code ec;
+      for (const auto& e : fs::directory_iterator(run_dir, ec))
+        if (e.is_regular_file() && e.path().extension() == ".csv")
+          files.emplace_back(e.path().filename().string(), e.file_size());
+      std::sort(files.begin(), files.end());
+      StateOut o;
+      o(files);
+      c.add("files", std::move(o.bytes()));
+    }
     c.write(checkpoint_file);
     times.checkpoints = t.checkpoints;
     times.last_checkpoint_t = t.last_checkpoint_t;
@@ -406,9 +531,20 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
         m << "interrupted at t = " << w.time << " s (step " << w.step << ") by "
           << stop_signal_name(stopped_by);
         status = m.str();
-        if (can_checkpoint) {
+        if (can_checkpoint && !exact_checkpoints && times.checkpoints > 0 && checkpoint_every > 0) {
+          // (a checkpoint here would restart a solver where the uninterrupted run does not)
+          log.warn("{}: writing the outputs so far; the checkpoint at t = {} s stays (a checkpoint "
+                   "restarts {}, which the uninterrupted run does not do here): `liquefy resume {}` "
+                   "continues from it",
+                   status, times.last_checkpoint_t, inexact_plugin, run_dir.string());
+        } else if (can_checkpoint) {
+          if (!exact_checkpoints)
+            log.warn("{}: a checkpoint here restarts {}: the resumed run will differ from an "
+                     "uninterrupted one by that restart (set [run] checkpoint_interval for runs "
+                     "that resume bit for bit)", status, inexact_plugin);
           log.warn("{}: writing a checkpoint and the outputs so far (`liquefy resume {}` continues)",
                    status, run_dir.string());
+          I.diags.flush(log);  // (a CSV that cannot be written fails the run, as at progress lines)
           try {
             write_checkpoint();
           } catch (const std::exception& e) {
@@ -425,6 +561,7 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
       if (checkpoint_every > 0 && w.time >= next_checkpoint - 0.5 * I.dt) {
         while (next_checkpoint <= w.time + 0.5 * I.dt) next_checkpoint += checkpoint_every;
         if (k + 1 < steps) {  // (the run's end needs none)
+          I.diags.flush(log);  // (a CSV that cannot be written fails the run, as at progress lines)
           try {
             write_checkpoint();
           } catch (const std::exception& e) {  // the run goes on; the previous checkpoint stays

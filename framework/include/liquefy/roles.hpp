@@ -37,6 +37,10 @@ class Plugin {
   virtual void save_state(StateOut&) {}
   // Reads it back, after setup (contact, permeability, driver plugins).
   virtual void load_state(StateIn&) {}
+  // False when writing a checkpoint changes what follows (a solver restarted at it: dpp's CVODE).
+  // A resumed run still equals the uninterrupted one with the same checkpoints; SIGTERM/SIGINT
+  // then keep the last periodic checkpoint rather than write one the uninterrupted run lacks.
+  virtual bool checkpoints_exact() const { return true; }
 };
 
 // ---------------------------------------------------------------- contact

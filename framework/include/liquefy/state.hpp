@@ -43,7 +43,9 @@ class StateOut {
 
  private:
   std::string buf_;
-  void raw(const void* p, std::size_t n) { buf_.append(static_cast<const char*>(p), n); }
+  void raw(const void* p, std::size_t n) {
+    if (n > 0) buf_.append(static_cast<const char*>(p), n);  // (an empty vector's data() may be null)
+  }
   void size(std::size_t n) {
     const auto v = static_cast<std::uint64_t>(n);
     raw(&v, sizeof v);
@@ -109,6 +111,7 @@ class StateIn {
   std::size_t pos_ = 0;
   std::string what_;
   void raw(void* p, std::size_t n) {
+    if (n == 0) return;  // (an empty vector's data() may be null)
     if (n > data_.size() - pos_)
       throw Error(what_ + ": the checkpoint's state ends early (a truncated or foreign file)");
     std::memcpy(p, data_.data() + pos_, n);

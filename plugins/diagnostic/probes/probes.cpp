@@ -106,8 +106,8 @@ class Probes final : public Diagnostic {
   bool checkpoints() const override { return true; }
   void save_state(StateOut& o) override {
     smooth_out_.flush();
-    const auto length = static_cast<std::uintmax_t>(smooth_out_.tellp());
     if (!smooth_out_) throw Error("[" + params_.section() + "] cannot write " + file_smoothed_.string());
+    const std::uintmax_t length = std::filesystem::file_size(file_smoothed_);
     o(length);
     fields(o, *this);
   }

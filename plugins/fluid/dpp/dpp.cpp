@@ -46,6 +46,7 @@ class Dpp final : public GridFluid {
   }
 
   // Checkpoints: the grid state, then the solver's (a restart point of CVODE: pressure.hpp).
+  bool checkpoints_exact() const override { return euler_ || solver_->exact_checkpoints(); }
   void save_state(StateOut& o) override {
     save_grid_state(o);
     o(max_r_, euler_steps_);

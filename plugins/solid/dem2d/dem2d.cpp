@@ -209,11 +209,16 @@ class Dem2d final : public SolidModel {
     configure(w, law);
     in.expect(nh_, "the contact law's history size");
     fields(in, *this);
-    if (x0_.size() != w.size() || free_.size() != w.size() || hist_.size() != pi_.size() * static_cast<std::size_t>(nh_))
+    const std::size_t np = pi_.size(), n = w.size();
+    if (x0_.size() != n || y0_.size() != n || free_.size() != n || pj_.size() != np ||
+        shift_.size() != np || meff_.size() != np || reff_.size() != np ||
+        hist_.size() != np * static_cast<std::size_t>(nh_) || (!dvx_.empty() && (dvx_.size() != n || dvy_.size() != n)))
       throw Error(in.what() + ": the neighbour list does not fit the world's grains");
-    for (std::size_t k = 0; k < pi_.size(); ++k)
-      if (pi_[k] >= w.size() || pj_[k] >= w.size())
+    for (std::size_t k = 0; k < np; ++k)
+      if (pi_[k] >= n || pj_[k] >= n)
         throw Error(in.what() + ": the neighbour list names a grain the world does not hold");
+    for (std::uint32_t i : walls_)
+      if (i >= n) throw Error(in.what() + ": the wall list names a grain the world does not hold");
     index_slots(w.size());
   }
 

@@ -95,7 +95,9 @@ void GridFluid::restore_grid_state(const PermeabilityLaw* permeability, StateIn&
   perm_ = permeability;
   if (!perm_) throw Error("[fluid] " + name_ + ": needs a [permeability] section");
   in(level_, grid_, p_, kappa_, div_, gx_, gy_, buoy_, check_td_, check_de_, check_D_);
-  if (p_.size() != grid_.size() || kappa_.size() != grid_.size())
+  const auto fits = [&](const std::vector<double>& v) { return v.empty() || v.size() == grid_.size(); };
+  if (p_.size() != grid_.size() || kappa_.size() != grid_.size() || !fits(div_) || !fits(gx_) || !fits(gy_) ||
+      grid_.phi().size() != grid_.size())
     throw Error(in.what() + ": the pressure field does not fit the grid");
 }
 

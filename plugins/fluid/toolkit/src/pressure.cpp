@@ -278,17 +278,15 @@ void PressureDiffusion::make_cvode() {
 PressureDiffusion::~PressureDiffusion() = default;
 
 void PressureDiffusion::save(StateOut& o) {
-  o(p_, source_, source_prev_, storage_, t_from_, t_to_, h_last_, stats_);
-  started_ = false;  // a restart point: the next advance begins from p_ with a new integrator
-  fresh_ = true;
+  o(p_, source_, source_prev_, storage_, started_, t_from_, t_to_, h_last_, stats_);
+  fresh_ = true;  // a restart point: the next advance begins from p_ with a new integrator
 }
 
 void PressureDiffusion::load(StateIn& in) {
-  in(p_, source_, source_prev_, storage_, t_from_, t_to_, h_last_, stats_);
+  in(p_, source_, source_prev_, storage_, started_, t_from_, t_to_, h_last_, stats_);
   if (p_.size() != g_.size() || source_.size() != g_.size() || source_prev_.size() != g_.size() ||
       storage_.size() != g_.size())
     throw Error(in.what() + ": the pore-pressure state does not fit the grid");
-  started_ = false;
   fresh_ = true;
 }
 
@@ -310,9 +308,11 @@ void PressureDiffusion::set_source(const std::vector<double>& s) {
 
 void PressureDiffusion::advance(double t0, double t1) {
   if (!(t1 > t0)) return;
-  if (fresh_) make_cvode();
+  // After a checkpoint: a new integrator from p_ (the source's ramp goes on: started_ is kept).
+  const bool fresh = fresh_;
+  if (fresh) make_cvode();
   double* y = N_VGetArrayPointer(cv_->y);
-  const bool restart = mode_ == SourceMode::Restart || !started_;
+  const bool restart = mode_ == SourceMode::Restart || !started_ || fresh;
   t_from_ = t0;
   t_to_ = t1;
   if (restart) {

@@ -62,10 +62,12 @@ class PressureDiffusion {
   const std::vector<double>& storage() const { return storage_; }
   // Checkpoints. CVODE's history (its Nordsieck array, step and order) cannot be saved, so a
   // checkpoint is a restart point: save() writes P', the source samples and the counters, and
-  // the next advance starts a fresh integrator from that state (as after set_pressure), here
-  // and in the run resumed by load(). A resumed run thus matches the uninterrupted one bit for
-  // bit; a run with checkpoints differs from one without by a restart of the integrator at each
-  // checkpoint (within rtol, like any restart).
+  // the next advance starts a fresh integrator from that state (the source's linear ramp
+  // unchanged), here and in the run resumed by load(). A resumed run thus matches the
+  // uninterrupted one with the same checkpoints bit for bit; a run with checkpoints differs from
+  // one without by a restart of the integrator at each checkpoint (within rtol, like any
+  // restart). exact_checkpoints() is false then (Interpolate mode).
+  bool exact_checkpoints() const { return mode_ == SourceMode::Restart; }
   void save(StateOut& o);
   void load(StateIn& in);
 
