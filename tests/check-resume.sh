@@ -104,8 +104,11 @@ same "$work/dpp-A" "$work/dpp-T"
 echo "SIGTERM, hpp without checkpoint_interval:"
 sets=(--set run.duration=0.15 --set diagnostic.snapshots.plugin=snapshots --set diagnostic.snapshots.interval=0.05 --set fluid.plugin=hpp)
 "$cli" run "$scenario" "${sets[@]}" --out "$work/term-A" --quiet 2> "$work/term-A.err"
-start "$work/term-B" run "$scenario" "${sets[@]}"
-sleep 0.7  # (CSV rows reach the disk in chunks: the run is part way, its files may be headers only)
+start "$work/term-B" run "$scenario" "${sets[@]}" --set run.progress_interval=0.02
+for _ in $(seq 1 3000); do  # stepping: rows reach the CSV (flushed with each progress line)
+  [[ -s "$work/term-B/compaction.csv" ]] && [[ $(wc -l < "$work/term-B/compaction.csv") -ge 4 ]] && break
+  sleep 0.01
+done
 kill -TERM "$pid"
 rc=0; wait "$pid" || rc=$?
 [[ $rc -eq 143 ]] || { cat "$work/term-B.err"; echo "SIGTERM: exit $rc, expected 143 (did the run end first?)"; exit 1; }
