@@ -559,8 +559,9 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
       stepper.step();
       I.diags.execute_due(w, I.dt);
       if (checkpoint_every > 0 && w.time >= next_checkpoint - 0.5 * I.dt) {
+        const double due = next_checkpoint;
         while (next_checkpoint <= w.time + 0.5 * I.dt) next_checkpoint += checkpoint_every;
-        if (k + 1 < steps) {  // (the run's end needs none)
+        if (due < F.duration - 0.5 * I.dt) {  // (none at the run's end: `check` counts the same)
           I.diags.flush(log);  // (a CSV that cannot be written fails the run, as at progress lines)
           try {
             write_checkpoint();
