@@ -132,9 +132,10 @@ set -e
 cat "$work/int1.log"
 [[ $rc == 130 ]] || fail "an interrupted matrix must exit 130 (got $rc)"
 if grep -q '"status": "crashed"' "$work"/int/main/*/cell.json 2>/dev/null; then fail "an interrupted cell was recorded as crashed"; fi
-"$cli" matrix "$work/long.ini" --out "$work/int" -j 2 > "$work/int2.log" 2>&1 || true
+"$cli" matrix "$work/long.ini" --out "$work/int" -j 2 --threads 2 > "$work/int2.log" 2>&1 || true
 grep -q "5/5 cells completed" "$work/int2.log" || { cat "$work/int2.log"; fail "the interrupted matrix did not complete on resume"; }
-# a cell stopped by SIGINT wrote a checkpoint and continued from it; every cell equals the same
+# a cell stopped by SIGINT wrote a checkpoint and continued from it (another --threads is the same
+# cell: threads are not physics); every cell equals the same
 # cell of the matrix above (killed, rerun or never stopped): HPP resumes bit for bit
 for log in "$work"/int/main/*/log.txt; do
   if grep -q "interrupted at t = .* by SIGINT" "$log"; then

@@ -116,9 +116,15 @@ grep -q '"status": "interrupted at t = .* by SIGTERM"' "$work/term-B/summary.jso
 [[ -s "$work/term-B/checkpoint.bin" ]] || { echo "SIGTERM wrote no checkpoint"; exit 1; }
 "$cli" resume "$work/term-B" --quiet 2> "$work/term-B.resume.err" || { cat "$work/term-B.resume.err"; exit 1; }
 same "$work/term-A" "$work/term-B"
-echo "a run with checkpoints is the run without them (hpp):"
+echo "a run with checkpoints is the run without them (hpp, drained, dpp restart = true):"
 "$cli" run "$scenario" "${sets[@]}" --set run.checkpoint_interval=0.03 --out "$work/term-C" --quiet 2> "$work/term-C.err"
 same "$work/term-A" "$work/term-C"
+for v in "fluid.plugin=drained" "fluid.restart=true"; do
+  exact=(--set run.duration=0.04 --set diagnostic.snapshots.plugin=snapshots --set diagnostic.snapshots.interval=0.02 --set "$v")
+  "$cli" run "$scenario" "${exact[@]}" --out "$work/exact-$v" --quiet 2> "$work/exact.err"
+  "$cli" run "$scenario" "${exact[@]}" --set run.checkpoint_interval=0.01 --out "$work/exact-$v-c" --quiet 2> "$work/exact.err"
+  same "$work/exact-$v" "$work/exact-$v-c"
+done
 
 echo "refusals:"
 expect_error() {  # expect_error PATTERN command...

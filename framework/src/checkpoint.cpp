@@ -120,6 +120,12 @@ bool CheckpointFile::has(const std::string& name) const {
   return false;
 }
 
+const std::string& CheckpointFile::bytes_of(const std::string& name) const {
+  for (const auto& s : sections_)
+    if (s.first == name) return s.second;
+  throw Error(file_.string() + ": the checkpoint has no state for [" + name + "]");
+}
+
 StateIn CheckpointFile::section(const std::string& name) const {
   for (const auto& s : sections_)
     if (s.first == name) return StateIn(s.second, "[" + name + "] in " + file_.string());

@@ -901,10 +901,19 @@ int run_one_cell(const Matrix& m, const MatrixCell& c, const Folder& f, const Pl
   // A cell that stopped part way (SIGTERM from a batch system's time limit, Ctrl-C, a SIGKILL
   // after a checkpoint) with these very inputs continues from its checkpoint.
   bool resumed = false;
-  if (resumable(dir) && !(retry_failed && rec.status == "failed")) {  // (a retry starts afresh)
-    std::ifstream in(dir / "resolved.ini");
-    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (text == p.resolved.to_ini()) {
+  const bool retry = retry_failed && (rec.status == "failed" || rec.status == "crashed");
+  if (resumable(dir) && !retry) {  // (a retry starts afresh)
+    // the same cell: its identity (values, input files' content, libraries; not the scheduling
+    // keys, threads and progress_interval) as the folder's resolved.ini gives it
+    bool same = false;
+    try {
+      same = cell_hash(resolve_scenario(load_scenario(dir / "resolved.ini"), reg)) == p.hash;
+    } catch (const std::exception&) {
+    }
+    if (!same)
+      std::cerr << "matrix: cell " << c.stage << "/" << c.name
+                << ": its checkpoint is for other inputs; running it again from the start\n";
+    if (same) {
       try {
         resume_run(dir, reg, true);
         r.status = "completed";

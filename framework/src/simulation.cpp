@@ -168,8 +168,8 @@ std::vector<std::pair<std::string, std::string>> build_digests() {
   static const std::vector<std::pair<std::string, std::string>> digests = [] {
   std::vector<std::pair<std::string, std::string>> out;
   std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) out.emplace_back(exe.string(), sha256_file(exe));
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);  // (its name; the bytes: the running file's)
+  if (!ec) out.emplace_back(exe.string(), sha256_file("/proc/self/exe"));
   Dl_info info;
   if (::dladdr(reinterpret_cast<void*>(&build_digests), &info) && info.dli_fname) {
     std::vector<fs::path> libs;
@@ -273,11 +273,29 @@ void check_meta(const Simulation::Impl& I, const CheckFigures& F, const fs::path
   }
 }
 
+// The run folder's CSVs (the diagnostics' series and files of their own) must still hold what
+// they held at the checkpoint: they are cut back to it, never grown.
+void check_files(const fs::path& run_dir, const CheckpointFile& c) {
+  StateIn in = c.section("files");
+  std::vector<std::pair<std::string, std::uintmax_t>> files;
+  in(files);
+  in.finish();
+  for (const auto& [name, bytes] : files) {
+    std::error_code ec;
+    const std::uintmax_t now = fs::file_size(run_dir / name, ec);
+    if (ec || now < bytes)
+      throw Error((run_dir / name).string() + ": " + (ec ? std::string("missing") : std::to_string(now) + " bytes") +
+                  ", the checkpoint expects at least " + std::to_string(bytes) +
+                  " (removed or cut short after the checkpoint; the run cannot resume)");
+  }
+}
+
 }  // namespace
 
 void Simulation::check_checkpoint(const fs::path& run_dir, const CheckpointFile& checkpoint) const {
   try {
     check_meta(*impl_, figures_, run_dir, checkpoint);
+    check_files(run_dir, checkpoint);
   } catch (const ResumeRefused&) {
     throw;
   } catch (const Error& e) {
@@ -311,6 +329,8 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
   const bool can_checkpoint = I.not_checkpointable.empty();
   std::optional<Stepper> stepper_slot;
 
+  // (before initialisation reads the input files; unused when resuming)
+  const std::string meta_at_start = cp ? std::string() : meta_state(I, F, run_dir);
   if (!cp) {
     // ---- initialisation (may run preparation stages through ctx.advance) ----
     InitContext ctx;
@@ -357,22 +377,7 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
     // Everything that can refuse comes before the run folder is touched (ResumeRefused).
     try {
     check_meta(I, F, run_dir, *cp);
-    {
-      // the run folder's CSVs (the diagnostics' series and files of their own) must still hold
-      // what they held at the checkpoint: they are cut back to it, never grown
-      StateIn in = cp->section("files");
-      std::vector<std::pair<std::string, std::uintmax_t>> files;
-      in(files);
-      in.finish();
-      for (const auto& [name, bytes] : files) {
-        std::error_code ec;
-        const std::uintmax_t now = fs::file_size(run_dir / name, ec);
-        if (ec || now < bytes)
-          throw Error((run_dir / name).string() + ": " + (ec ? std::string("missing") : std::to_string(now) + " bytes") +
-                      ", the checkpoint expects at least " + std::to_string(bytes) +
-                      " (removed or cut short after the checkpoint; the run cannot resume)");
-      }
-    }
+    check_files(run_dir, *cp);
     {
       StateIn in = cp->section("world");
       world_fields(in, w);
@@ -418,6 +423,9 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
              w.step, F.steps);
   }
   Stepper& stepper = *stepper_slot;
+  // The checkpoints' identity, taken at the run's start (a resumed run carries its checkpoint's
+  // forward): a rebuild or an input file rewritten while the run goes on does not become it.
+  const std::string meta = cp ? cp->bytes_of("meta") : meta_at_start;
   // (known once the plugins are set up)
   bool exact_checkpoints = true;
   std::string inexact_plugin;  // "[fluid] dpp's solver"
@@ -464,7 +472,7 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
   auto write_checkpoint = [&] {
     const auto t0 = Clock::now();
     CheckpointFile c;
-    c.add("meta", meta_state(I, F, run_dir));
+    c.add("meta", meta);
     RunTimes t = times;
     const SolidStats now = I.solid->stats();
     t.prior_run_wall += std::chrono::duration<double>(Clock::now() - t_start).count();

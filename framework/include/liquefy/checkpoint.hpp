@@ -22,6 +22,7 @@ class CheckpointFile {
   bool has(const std::string& name) const;
   // The section's reader; throws naming the section when the checkpoint has none.
   StateIn section(const std::string& name) const;
+  const std::string& bytes_of(const std::string& name) const;  // a section's bytes, as written
   std::size_t bytes() const;
 
  private:
