@@ -64,7 +64,9 @@ kill_after_checkpoint() {  # kill_after_checkpoint RUN: SIGKILL once RUN has wri
   [[ $rc -eq 137 ]] || { cat "$run.err"; echo "$run: the run ended ($rc) before SIGKILL; make it longer"; exit 1; }
 }
 
-for model in dpp drained hpp; do
+# LIQUEFY_RESUME_MODELS narrows the SIGKILL cycle (tools/test-asan: dpp, the most state; the
+# release pass runs all three)
+for model in ${LIQUEFY_RESUME_MODELS:-dpp drained hpp}; do
   sets=("${base[@]}" --set fluid.plugin=$model)
   echo "$model:"
   "$cli" run "$scenario" "${sets[@]}" --out "$work/$model-A" --quiet 2> "$work/$model-A.err"

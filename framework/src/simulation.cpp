@@ -329,8 +329,11 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
   const bool can_checkpoint = I.not_checkpointable.empty();
   std::optional<Stepper> stepper_slot;
 
-  // (before initialisation reads the input files; unused when resuming)
-  const std::string meta_at_start = cp ? std::string() : meta_state(I, F, run_dir);
+  // (before initialisation reads the input files; unused when resuming). Only a run with
+  // periodic checkpoints pays for the digests here; one that writes a checkpoint only at a
+  // signal takes them then (the executable's bytes are the running file's either way).
+  const std::string meta_at_start =
+      cp || !(checkpoint_every > 0 && can_checkpoint) ? std::string() : meta_state(I, F, run_dir);
   if (!cp) {
     // ---- initialisation (may run preparation stages through ctx.advance) ----
     InitContext ctx;
@@ -472,7 +475,7 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
   auto write_checkpoint = [&] {
     const auto t0 = Clock::now();
     CheckpointFile c;
-    c.add("meta", meta);
+    c.add("meta", meta.empty() ? meta_state(I, F, run_dir) : meta);
     RunTimes t = times;
     const SolidStats now = I.solid->stats();
     t.prior_run_wall += std::chrono::duration<double>(Clock::now() - t_start).count();
