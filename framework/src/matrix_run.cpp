@@ -23,6 +23,7 @@
 #include <spdlog/sinks/null_sink.h>
 #include <spdlog/spdlog.h>
 
+#include "build_files.hpp"
 #include "liquefy/error.hpp"
 #include "liquefy/file_lock.hpp"
 #include "liquefy/plugin.hpp"
@@ -489,6 +490,8 @@ std::string file_hash(const fs::path& p) {
 // Input files change between calls (a stage rewrites its packing): never cached.
 std::string file_hash_uncached(const fs::path& p) { return hex(fnv1a(read_file(p))); }
 
+}  // namespace
+
 // The framework's own libraries (libliquefy*.so beside the core library): a change in the
 // scheduler or the fluid numerics changes results as surely as a plugin's.
 const std::vector<fs::path>& core_libraries() {
@@ -510,7 +513,6 @@ const std::vector<fs::path>& core_libraries() {
   return libs;
 }
 
-}  // namespace
 
 std::string cell_hash(const ResolvedScenario& s) {
   std::ostringstream o;

@@ -5,8 +5,6 @@
 
 #include <spdlog/sinks/basic_file_sink.h>
 
-#include <dlfcn.h>
-
 #include <algorithm>
 #include <cmath>
 #include <csignal>
@@ -20,6 +18,7 @@
 #include "liquefy/plugin.hpp"
 #include "liquefy/stepper.hpp"
 #include "liquefy/version.hpp"
+#include "build_files.hpp"
 #include "sha256.hpp"
 #include "simulation_impl.hpp"
 
@@ -170,17 +169,7 @@ std::vector<std::pair<std::string, std::string>> build_digests() {
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);  // (its name; the bytes: the running file's)
   if (!ec) out.emplace_back(exe.string(), sha256_file("/proc/self/exe"));
-  Dl_info info;
-  if (::dladdr(reinterpret_cast<void*>(&build_digests), &info) && info.dli_fname) {
-    std::vector<fs::path> libs;
-    for (const auto& e : fs::directory_iterator(fs::absolute(info.dli_fname).parent_path(), ec)) {
-      const std::string n = e.path().filename().string();
-      if (n.rfind("libliquefy", 0) == 0 && n.find(".so") != std::string::npos && e.is_regular_file())
-        libs.push_back(e.path());
-    }
-    std::sort(libs.begin(), libs.end());
-    for (const auto& l : libs) out.emplace_back(l.string(), sha256_file(l));
-  }
+  for (const auto& l : core_libraries()) out.emplace_back(l.string(), sha256_file(l));
   return out;
   }();
   return digests;
