@@ -63,12 +63,15 @@ class Collision final : public Diagnostic {
   }
 
   bool checkpoints() const override { return true; }
-  void save_state(StateOut& o) override { o(v0_, v1_, p0_, p1_, m_eff_, r_eff_, active_, touched_, done_); }
-  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override {
-    in(v0_, v1_, p0_, p1_, m_eff_, r_eff_, active_, touched_, done_);
-  }
+  void save_state(StateOut& o) override { fields(o, *this); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { fields(in, *this); }
 
  private:
+  template <class A, class S>
+  static void fields(A& a, S& s) {
+    a(s.v0_, s.v1_, s.p0_, s.p1_, s.m_eff_, s.r_eff_, s.active_, s.touched_, s.done_);
+  }
+
   struct State {
     double gap, vn, p, m1, m2, r1, r2;
   };

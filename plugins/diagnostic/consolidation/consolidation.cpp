@@ -79,12 +79,15 @@ class Consolidation final : public Diagnostic {
   }
 
   bool checkpoints() const override { return true; }
-  void save_state(StateOut& o) override { o(p0_, height_, c_, td_, max_, last_, t_last_); }
-  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override {
-    in(p0_, height_, c_, td_, max_, last_, t_last_);
-  }
+  void save_state(StateOut& o) override { fields(o, *this); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { fields(in, *this); }
 
  private:
+  template <class A, class S>
+  static void fields(A& a, S& s) {
+    a(s.p0_, s.height_, s.c_, s.td_, s.max_, s.last_, s.t_last_);
+  }
+
   double series(double z, double t) const {
     double sum = 0;
     for (int m = 0; m < 400; ++m) {

@@ -106,12 +106,15 @@ class Contacts final : public Diagnostic {
   }
 
   bool checkpoints() const override { return true; }
-  void save_state(StateOut& o) override { o(dy_, f_min_, rows_, have_first_, first_, last_, peak_); }
-  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override {
-    in(dy_, f_min_, rows_, have_first_, first_, last_, peak_);
-  }
+  void save_state(StateOut& o) override { fields(o, *this); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { fields(in, *this); }
 
  private:
+  template <class A, class S>
+  static void fields(A& a, S& s) {
+    a(s.dy_, s.f_min_, s.rows_, s.have_first_, s.first_, s.last_, s.peak_);
+  }
+
   struct Layer {
     double t = -1, z = 0, zl = 0, floating = 0;
   };

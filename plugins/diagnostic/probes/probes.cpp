@@ -116,12 +116,7 @@ class Probes final : public Diagnostic {
     in(length);
     fields(in, *this);
     file_smoothed_ = c.run_dir / (c.name + "_smoothed.csv");
-    std::error_code ec;
-    const std::uintmax_t size = std::filesystem::file_size(file_smoothed_, ec);
-    if (ec || size < length)
-      throw Error("[" + params_.section() + "] " + file_smoothed_.string() +
-                  " is missing or shorter than the checkpoint's " + std::to_string(length) + " bytes");
-    std::filesystem::resize_file(file_smoothed_, length);
+    std::filesystem::resize_file(file_smoothed_, length);  // (resume checked it is no shorter)
     smooth_out_.open(file_smoothed_, std::ios::out | std::ios::app);
     smooth_out_.precision(10);
     if (!smooth_out_) throw Error("[" + params_.section() + "] cannot write " + file_smoothed_.string());

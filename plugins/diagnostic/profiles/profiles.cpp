@@ -89,10 +89,15 @@ class Profiles final : public Diagnostic {
   }
 
   bool checkpoints() const override { return true; }
-  void save_state(StateOut& o) override { o(ref_, avg_, own_, outputs_); }
-  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { in(ref_, avg_, own_, outputs_); }
+  void save_state(StateOut& o) override { fields(o, *this); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { fields(in, *this); }
 
  private:
+  template <class A, class S>
+  static void fields(A& a, S& s) {
+    a(s.ref_, s.avg_, s.own_, s.outputs_);
+  }
+
   Params params_;
   long long cycles_;
   double window_;

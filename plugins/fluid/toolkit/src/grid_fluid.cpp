@@ -87,17 +87,16 @@ void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
              grid_.dx(), grid_.dy(), perm_->describe());
 }
 
+// (div_, gx_, gy_ and buoy_ are recomputed by every update before they are read: not saved)
 void GridFluid::save_grid_state(StateOut& o) const {
-  o(level_, grid_, p_, kappa_, div_, gx_, gy_, buoy_, check_td_, check_de_, check_D_);
+  o(level_, grid_, p_, kappa_, check_td_, check_de_, check_D_);
 }
 
 void GridFluid::restore_grid_state(const PermeabilityLaw* permeability, StateIn& in) {
   perm_ = permeability;
   if (!perm_) throw Error("[fluid] " + name_ + ": needs a [permeability] section");
-  in(level_, grid_, p_, kappa_, div_, gx_, gy_, buoy_, check_td_, check_de_, check_D_);
-  const auto fits = [&](const std::vector<double>& v) { return v.empty() || v.size() == grid_.size(); };
-  if (p_.size() != grid_.size() || kappa_.size() != grid_.size() || !fits(div_) || !fits(gx_) || !fits(gy_) ||
-      grid_.phi().size() != grid_.size())
+  in(level_, grid_, p_, kappa_, check_td_, check_de_, check_D_);
+  if (p_.size() != grid_.size() || kappa_.size() != grid_.size() || grid_.phi().size() != grid_.size())
     throw Error(in.what() + ": the pressure field does not fit the grid");
 }
 

@@ -68,8 +68,8 @@ class GridFluid : public FluidModel, public FluidFields {
   };
   CheckState check_state(const FluidCheckInput& in) const;
 
-  // Checkpoints: the level, the grid and its fields, P' and the coupling's fields; a subclass
-  // adds its solver's state after them.
+  // Checkpoints: the level, the grid and its fields (diagnostics read them between coupling
+  // steps), P' and kappa; a subclass adds its solver's state after them.
   void save_grid_state(StateOut& o) const;
   void restore_grid_state(const PermeabilityLaw* permeability, StateIn& in);
 
