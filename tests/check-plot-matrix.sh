@@ -47,6 +47,22 @@ need "$work/curves.png" "$work/curves.pdf"
 "$src/tools/plot-matrix" "$work/m" --curves
 need "$work/m/figures/curves.png" "$work/m/figures/curves.pdf"
 
+# reference marks (a paper's values): drawn, so the chart differs from the one without them
+"$src/tools/plot-matrix" "$work/m" --curves --panels mode --lines gamma --mark-y -1:"paper: 1 %" --mark-x 0.001 \
+  --band-y -0.3,0.3:"paper: not significant" --out "$work/marked.png"
+need "$work/marked.png" "$work/marked.pdf"
+cmp -s "$work/curves.png" "$work/marked.png" && { echo "--mark-y/--mark-x/--band-y changed nothing in the chart"; exit 1; }
+"$src/tools/plot-matrix" "$work/m" --y compaction.dphi_rel_end_mean --x gamma --lines mode --band-x 0.12,0.18:"paper: Gamma_c" \
+  --out "$work/marked-fig.png"
+need "$work/marked-fig.png"
+for bad in "--mark-x abc" "--band-y 0.3,-0.3" "--band-x 0.1" "--mark-y inf"; do
+  # shellcheck disable=SC2086  # the option and its value are two words
+  if "$src/tools/plot-matrix" "$work/m" --curves $bad --out "$work/bad.png" 2>"$work/err.txt"; then
+    echo "plot-matrix accepted $bad"; exit 1
+  fi
+  grep -q -- "${bad%% *}" "$work/err.txt" || { echo "error for $bad does not name the option:"; cat "$work/err.txt"; exit 1; }
+done
+
 # an unknown figure: refused, naming it (and a close name)
 if "$src/tools/plot-matrix" "$work/m" --y compaction.dphi_rel_end_meen --x gamma 2>"$work/err.txt"; then
   echo "plot-matrix accepted an unknown figure"; exit 1
