@@ -13,6 +13,7 @@
 #include "liquefy/measure.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/profiles.hpp"
+#include "liquefy/theory.hpp"
 #include "support.hpp"
 
 using namespace liquefy;
@@ -251,9 +252,24 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
       }
     front->execute(c, out);
   }
+  // The layer has compacted by the end: every free grain's height scaled by 0.97 (row spacing
+  // 9.7 mm). Eq. 25's phi_c is measured in the rows the front passed (up to H - 2 d here, as the
+  // front at 0.26 m is above that): the lattice's 1 - (pi/6) d^3 / (d * d * 0.97 d); phi0 in the
+  // initial bulk window [d, H0 - 2 d] = [0.01, 0.255] m, 24.5 whole rows: exactly 1 - pi/6.
+  const double squeeze = 0.97;
+  for (std::size_t i = 0; i < rig.w.size(); ++i)
+    if (rig.w.kind[i] == GrainKind::Free) rig.w.y[i] *= squeeze;
   Summary s;
   front->end(c, s);
   auto num = [&](const std::string& k) { return std::get<double>(*s.get(k)); };
+  CHECK(num("front.measured.phi0_bulk") == Approx(1 - M_PI / 6).epsilon(1e-12));
+  // the slab [0.01, 0.2469] m cuts the first row at 0.3 mm above its centre: 0.16 % below the
+  // closed form; 0.3 %
+  CHECK(num("front.measured.phi_c_passed") == Approx(1 - M_PI / 6 / squeeze).epsilon(3e-3));
+  CHECK(num("front.measured.passed_top_m") == Approx(squeeze * 0.27 + 0.005 - 0.02).epsilon(1e-9));
+  CHECK(num("front.predicted.u_front_passed_phi_m_per_s") ==
+        Approx(theory::front_speed(ref.u_sy0, num("front.measured.phi0_bulk"),
+                                   num("front.measured.phi_c_passed"))).epsilon(1e-12));
   INFO("u_front " << num("front.measured.u_front_m_per_s") << ", from u_sy "
                   << num("front.cross_check.u_front_from_usy_m_per_s") << ", from u_sx "
                   << num("front.cross_check.u_front_from_usx_m_per_s"));

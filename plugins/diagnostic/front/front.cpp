@@ -18,6 +18,11 @@
 // ratio falls below threshold for good), beside the front model's end (y - y0) / u_front; and
 // measured P'(y) at `profile_times` beside Eq. 27 (P' = sigma0(y) above the front,
 // sigma0(y_front) below) for the fitted front and for Eq. 25's speed from the same y0.
+// Eq. 25 with the compacted porosity where it is: phi_c_passed is the porosity (measure_layer's
+// monolayer measure) at the run's end of the rows the front has passed, the slab
+// [d, min(y_front - d/2, H - 2 d)] (d the mean diameter, H the layer's height then; the half
+// grain keeps the front's own row out); beside it phi0_bulk, the same measure of the initial bulk
+// window [d, H0 - 2 d], so both porosities exclude the wall's row and the rough surface.
 // front.csv: per window, its end t, its centre t_window, the three front heights, the mean ratio
 // and the layer porosity.
 // Parameters: window [s], threshold [1], phi_c [1], fit_from, fit_to [1], column_width [m],
@@ -67,6 +72,14 @@ Fit line_fit(const std::vector<double>& x, const std::vector<double>& y) {
   return f;
 }
 
+// Monolayer porosity of the slab a < y < b (measure_layer's bulk measure: every grain's volume in
+// the slab over L (b - a) d).
+double slab_porosity(const World& w, double a, double b, double mean_diameter) {
+  double v = 0;
+  for (std::size_t i = 0; i < w.size(); ++i) v += sphere_slab_volume(w.y[i], w.r[i], a, b);
+  return 1.0 - v / (w.width * (b - a) * mean_diameter);
+}
+
 class Front final : public Diagnostic {
  public:
   explicit Front(const Params& p)
@@ -99,7 +112,9 @@ class Front final : public Diagnostic {
     wall_speed_ = c.drive.amplitude * c.drive.omega;
     const double w = window_ > 0 ? window_ : 2 * M_PI / c.drive.omega;
     avg_ = WindowedProfiles(w);
-    d_mean_ = measure_layer(c.world, column_).mean_diameter;
+    const LayerMeasure lm0 = measure_layer(c.world, column_);
+    d_mean_ = lm0.mean_diameter;
+    phi0_bulk_ = lm0.bulk_porosity;
     out.columns({"t_window", "y_front", "depth_front", "ratio_mean", "phi", "y_front_usy", "y_front_usx"});
   }
 
@@ -164,6 +179,12 @@ class Front final : public Diagnostic {
     const double usy = ref_.u_sy0, phi0 = ref_.phi0;
     const double phi_end = samples_.empty() ? phi0 : samples_.back().phi;
     const double u25 = phi0 > phi_end ? theory::front_speed(usy, phi0, phi_end) : kNaN;
+    // the rows the front has passed, at the end: at least two grains thick, or no figure
+    const LayerMeasure lm_end = measure_layer(c.world, column_);
+    const double d = lm_end.mean_diameter, y_last = samples_.empty() ? 0.0 : samples_.back().y;
+    const double pass_top = std::min(y_last - 0.5 * d, lm_end.height - 2 * d);
+    const double phi_pass = pass_top - d >= 2 * d ? slab_porosity(c.world, d, pass_top, d) : kNaN;
+    const double u_pass = phi0_bulk_ > phi_pass ? theory::front_speed(usy, phi0_bulk_, phi_pass) : kNaN;
     s.set(c.name + ".phi0", phi0);
     s.set(c.name + ".height0_m", ref_.height);
     s.set(c.name + ".level_m", level_);
@@ -177,6 +198,7 @@ class Front final : public Diagnostic {
     s.set(c.name + ".predicted.u_front_phi_c_option_m_per_s",
           phi0 > phi_c_ ? theory::front_speed(usy, phi0, phi_c_) : kNaN);
     s.set(c.name + ".predicted.u_front_measured_phi_m_per_s", u25);
+    s.set(c.name + ".predicted.u_front_passed_phi_m_per_s", u_pass);
     s.set(c.name + ".measured.u_front_m_per_s", ff.slope);
     s.set(c.name + ".measured.u_front_se_m_per_s", ff.slope_se);
     s.set(c.name + ".measured.y0_m", ff.intercept);
@@ -184,6 +206,9 @@ class Front final : public Diagnostic {
     s.set(c.name + ".measured.fit_samples", static_cast<long long>(ff.n));
     s.set(c.name + ".measured.compaction_rate_per_s", fc.slope);
     s.set(c.name + ".measured.phi_end", phi_end);
+    s.set(c.name + ".measured.phi0_bulk", phi0_bulk_);
+    s.set(c.name + ".measured.phi_c_passed", phi_pass);
+    s.set(c.name + ".measured.passed_top_m", std::isfinite(phi_pass) ? pass_top : kNaN);
     s.set(c.name + ".measured.crossing_time_s", t_cross);
     s.set(c.name + ".cross_check.u_front_from_usy_m_per_s", fu.slope);
     s.set(c.name + ".cross_check.u_front_from_usx_m_per_s", fx.slope);
@@ -276,7 +301,7 @@ class Front final : public Diagnostic {
   };
   template <class A, class S>
   static void fields(A& a, S& s) {
-    a(s.ref_, s.avg_, s.level_, s.top_, s.dy_, s.wall_speed_, s.d_mean_, s.samples_, s.p_rows_,
+    a(s.ref_, s.avg_, s.level_, s.top_, s.dy_, s.wall_speed_, s.d_mean_, s.phi0_bulk_, s.samples_, s.p_rows_,
       s.ratio_rows_, s.y_rows_);
   }
   double avg_window() const { return samples_.size() > 1 ? samples_[1].t - samples_[0].t : 0.0; }
@@ -286,7 +311,7 @@ class Front final : public Diagnostic {
   std::vector<double> profile_times_;
   LayerReference ref_;
   WindowedProfiles avg_;
-  double level_ = 0, top_ = 0, dy_ = 0, wall_speed_ = 0, d_mean_ = 0;
+  double level_ = 0, top_ = 0, dy_ = 0, wall_speed_ = 0, d_mean_ = 0, phi0_bulk_ = 0;
   std::vector<Sample> samples_;
   std::vector<std::vector<double>> p_rows_, ratio_rows_;
   std::vector<double> y_rows_;
