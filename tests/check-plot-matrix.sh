@@ -3,7 +3,9 @@
 # layer, 0.002 s each) is run with `liquefy matrix`; tools/plot-matrix must draw a summary figure
 # against Gamma (one line per mode) and the compaction curves as non-empty PNG and PDF files, and
 # refuse an unknown figure with a message naming it; tools/compare-runs on two cells must label
-# them by the key that differs (fluid.plugin), not by their shared title.
+# them by the key that differs (fluid.plugin), not by their shared title. tools/export-matrix must
+# copy the completed cells' summaries and thinned series into a folder plot-matrix draws, and
+# refuse a folder it did not write.
 # usage: check-plot-matrix.sh LIQUEFY_CLI SOURCE_DIR WORK_DIR
 set -euo pipefail
 cli=$1 src=$(cd "$2" && pwd) work=$3
@@ -20,6 +22,7 @@ scenario = $src/tests/data/small-layer.ini
 run.duration = 0.002
 permeability.plugin = kozeny-carman
 permeability.kappa0 = 3e-10
+diagnostic.compaction.interval = 0.0001   # 21 rows: export-matrix thins them
 
 [axis.gamma]
 driver.gamma = 0.1, 0.25
@@ -62,6 +65,39 @@ for bad in "--mark-x abc" "--band-y 0.3,-0.3" "--band-x 0.1" "--mark-y inf"; do
   fi
   grep -q -- "${bad%% *}" "$work/err.txt" || { echo "error for $bad does not name the option:"; cat "$work/err.txt"; exit 1; }
 done
+
+# export-matrix: the small results into a folder to commit, thinned; plot-matrix draws it
+"$src/tools/export-matrix" "$work/m" "$work/ex" --interval 0.0005 > "$work/export.log"
+grep -q "exported 8/8 completed cells" "$work/export.log" || { cat "$work/export.log"; exit 1; }
+/usr/bin/python3 - "$work/m" "$work/ex" 0.0005 <<'PYEOF'
+import csv, json, os, sys
+run, ex, step = sys.argv[1], sys.argv[2], float(sys.argv[3])
+cells = [c for c in json.load(open(os.path.join(ex, "matrix.json")))["cells"] if c["status"] == "completed"]
+assert len(cells) == 8, len(cells)
+for c in cells:
+    for name in ("summary.json", "resolved.ini"):
+        a, b = open(os.path.join(run, c["dir"], name)).read(), open(os.path.join(ex, c["dir"], name)).read()
+        assert a == b, f"{c['dir']}/{name} differs from the run's"
+    full = list(csv.reader(open(os.path.join(run, c["dir"], "compaction.csv"))))
+    thin = list(csv.reader(open(os.path.join(ex, c["dir"], "compaction.csv"))))
+    assert thin[0] == full[0] and thin[1] == full[1] and thin[-1] == full[-1], "header, first or last row lost"
+    assert all(r in full for r in thin), "a thinned row is not one of the run's rows"
+    t = [float(r[0]) for r in thin[1:]]
+    assert all(b - a >= step * (1 - 1e-6) for a, b in zip(t[:-2], t[1:-1])), f"rows closer than {step} s: {t}"
+    assert len(thin) < len(full), f"{len(full)} rows were not thinned"
+PYEOF
+"$src/tools/plot-matrix" "$work/ex" --curves --panels mode --lines gamma --out "$work/ex-curves.png"
+need "$work/ex-curves.png"
+"$src/tools/export-matrix" "$work/m" "$work/ex" --interval 0.0005 > /dev/null   # again: updates in place
+mkdir -p "$work/foreign" && echo keep > "$work/foreign/notes.txt"
+if "$src/tools/export-matrix" "$work/m" "$work/foreign" 2>"$work/err.txt"; then
+  echo "export-matrix wrote into a folder it did not make"; exit 1
+fi
+grep -q "export.json" "$work/err.txt" && [[ "$(cat "$work/foreign/notes.txt")" == keep ]] || { cat "$work/err.txt"; exit 1; }
+if "$src/tools/export-matrix" "$work/m" "$work/ex" --interval -1 2>"$work/err.txt"; then
+  echo "export-matrix accepted --interval -1"; exit 1
+fi
+grep -q -- "--interval" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
 
 # an unknown figure: refused, naming it (and a close name)
 if "$src/tools/plot-matrix" "$work/m" --y compaction.dphi_rel_end_meen --x gamma 2>"$work/err.txt"; then
