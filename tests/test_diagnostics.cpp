@@ -284,6 +284,12 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
   const auto& es = *s.get_vector("front.episodes.start_s");
   REQUIRE(ee.size() == ey.size());
   CHECK(std::isnan(ee[0]));
+  // the model's episode end with Eq. 25 at phi_c_passed: (y - y0) / u, row by row
+  const auto& epp = *s.get_vector("front.episodes.model_end_passed_s");
+  REQUIRE(epp.size() == ey.size());
+  for (std::size_t k = 0; k < ey.size(); ++k)
+    CHECK(epp[k] == Approx((ey[k] - num("front.measured.y0_m")) /
+                           num("front.predicted.u_front_passed_phi_m_per_s")).epsilon(1e-12));
   for (std::size_t k = 1; k < ey.size(); ++k) {
     INFO("row at " << ey[k] << " m");
     CHECK(es[k] == Approx(0.025));  // pressurised from the first window
@@ -301,6 +307,13 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
   const auto& b = *s.get_vector("front.profiles.t1.model_fit_pa");
   REQUIRE(a.size() == b.size());
   REQUIRE(a.size() == g.ny());
+  // Eq. 27 with Eq. 25's front at phi_c_passed from the fitted y0: sigma0(max(y, y_f)) exactly
+  const auto& mp = *s.get_vector("front.profiles.t1.model_passed_pa");
+  REQUIRE(mp.size() == g.ny());
+  const double yfp = std::clamp(num("front.measured.y0_m") + num("front.predicted.u_front_passed_phi_m_per_s") *
+                                    num("front.profiles.t1.window_centre_s"), 0.0, ref.height);
+  for (std::size_t k = 0; k < mp.size(); ++k)
+    CHECK(mp[k] == Approx(ref.sigma0(std::max(g.yc(k), yfp))).margin(1e-9 * gs * H));
   const double yf6 = y0 + u * 6;
   for (std::size_t k = 0; k < a.size(); ++k)
     if (std::abs(g.yc(k) - yf6) > g.dy()) CHECK(a[k] == Approx(b[k]).margin(0.01 * gs * H));

@@ -17,7 +17,8 @@
 // episode (Fig. 9 arrows; start: window-mean P' first reaches threshold sigma0(y); end: the
 // ratio falls below threshold for good), beside the front model's end (y - y0) / u_front; and
 // measured P'(y) at `profile_times` beside Eq. 27 (P' = sigma0(y) above the front,
-// sigma0(y_front) below) for the fitted front and for Eq. 25's speed from the same y0.
+// sigma0(y_front) below) for the fitted front and for Eq. 25's speed from the same y0 (with the
+// final layer average as phi_c: model_eq25; with phi_c_passed below: model_passed).
 // Eq. 25 with the compacted porosity where it is: phi_c_passed is the porosity (measure_layer's
 // monolayer measure) at the run's end of the rows the front has passed, the slab
 // [d, min(y_front - d/2, H - 2 d)] (d the mean diameter, H the layer's height then; the half
@@ -224,7 +225,7 @@ class Front final : public Diagnostic {
     s.set(c.name + ".cross_check.mean_abs_diff_usx_m", nx ? mad_x / static_cast<double>(nx) : kNaN);
 
     // ---- pressurisation episodes per row (Fig. 9 arrows) ----
-    std::vector<double> ey, es, ee, ep, ep25;
+    std::vector<double> ey, es, ee, ep, ep25, epp;
     for (std::size_t k = 0; k < y_rows_.size(); ++k) {
       const double y = y_rows_[k], sig = ref_.sigma0(y);
       if (!(sig > 0) || y > ref_.height - d_mean_) continue;
@@ -249,12 +250,14 @@ class Front final : public Diagnostic {
       ee.push_back(end);
       ep.push_back(ff.slope > 0 ? (y - ff.intercept) / ff.slope : kNaN);
       ep25.push_back(u25 > 0 ? (y - ff.intercept) / u25 : kNaN);
+      epp.push_back(u_pass > 0 ? (y - ff.intercept) / u_pass : kNaN);
     }
     s.set(c.name + ".episodes.y_m", ey);
     s.set(c.name + ".episodes.start_s", es);
     s.set(c.name + ".episodes.end_s", ee);
     s.set(c.name + ".episodes.model_end_fit_s", ep);
     s.set(c.name + ".episodes.model_end_eq25_s", ep25);
+    s.set(c.name + ".episodes.model_end_passed_s", epp);
 
     // ---- P'(y) at requested times beside Eq. 27 (Fig. 11) ----
     std::vector<double> times, sig;
@@ -285,6 +288,8 @@ class Front final : public Diagnostic {
       s.set(key + ".model_fit_pa", std::isfinite(ff.slope) ? model(ff.slope) : std::vector<double>{});
       s.set(key + ".model_eq25_pa", std::isfinite(u25) && std::isfinite(ff.intercept) ? model(u25)
                                                                                        : std::vector<double>{});
+      s.set(key + ".model_passed_pa", std::isfinite(u_pass) && std::isfinite(ff.intercept)
+                                          ? model(u_pass) : std::vector<double>{});
       times.push_back(t);
     }
     s.set(c.name + ".profiles.times_s", times);
