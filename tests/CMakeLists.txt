@@ -72,6 +72,11 @@ add_test(NAME plot_matrix
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-plot-matrix.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/plot-matrix-test)
 set_tests_properties(plot_matrix PROPERTIES SKIP_RETURN_CODE 77 LABELS matrix)
+# tools/paper-claims: every verdict of the claim-by-claim table on constructed matrices (issue 13).
+add_test(NAME paper_claims
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-paper-claims.py ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/paper-claims-test)
+set_tests_properties(paper_claims PROPERTIES LABELS matrix)
 # SIGTERM / SIGINT stop a run with its outputs and an "interrupted" summary (issue 12).
 add_test(NAME run_interrupt COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-interrupt.sh $<TARGET_FILE:liquefy>
          ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/interrupt-test)

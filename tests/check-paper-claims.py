@@ -1,0 +1,179 @@
+#!/usr/bin/python3
+"""CTest paper_claims: tools/paper-claims on synthetic Fig. 3 and Fig. 4 matrix folders whose
+answers are known by construction, so that every verdict is checked, both ways.
+
+Fig. 3 folder: Gamma 0.05 .. 0.3 x A {0.0431, 0.431 cm} x {hpp, dpp}, 6 s each, phi0 = 0.45.
+  - compaction at the end: 0.1 % below Gamma = 0.15, 2 % from it -> Gamma_c = 0.15: pass.
+  - HPP from Gamma_c: phi(t) = phi0 (1 - c (1 - exp(-t / 1.5 s))): the rate falls: pass.
+  - DPP from Gamma = 0.2: linear at -1e-3 1/s until 5 s (then flat); Eq. 21 says -1.05e-3
+    (ratio 0.95): pass; the same rate in every cell: pass.
+  - front: u_front 0.05 m/s against Eq. 25's 0.052 (0.96): pass; crossing 5.2 s: pass;
+    episodes end as the model says: pass; P'(y) equal to the model: pass.
+The second run changes one thing per claim and expects each to FAIL: Gamma_c moved to 0.25,
+HPP linear (no fall), a DPP rate doubled after 1.5 s, Eq. 21 off by 30 %, the front at 0.07 m/s,
+no crossing, an episode ending late, a profile 20 % off.
+Fig. 4 folder: kappa0 at five values x Gamma x A, rates proportional to kappa0 (exponent 1,
+collapse exact, Eq. 21 exact): pass; then rates proportional to kappa0^0.5: the exponent FAILs.
+
+  check-paper-claims.py SOURCE_DIR WORK_DIR
+"""
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+
+src, work = sys.argv[1], sys.argv[2]
+tool = os.path.join(src, "tools", "paper-claims")
+GAMMAS = [0.05, 0.1, 0.15, 0.2, 0.25, 0.3]
+AS = ["0.0431cm", "0.431cm"]
+PHI0 = 0.45
+
+
+def write_matrix(folder, title, axes, cells):
+    os.makedirs(folder, exist_ok=True)
+    rows = []
+    for name, values, summary, compaction in cells:
+        d = os.path.join("main", name)
+        os.makedirs(os.path.join(folder, d), exist_ok=True)
+        with open(os.path.join(folder, d, "summary.json"), "w") as f:
+            json.dump(summary, f)
+        with open(os.path.join(folder, d, "compaction.csv"), "w") as f:
+            f.write("t,phi,dphi_rel\n")
+            for t, phi in compaction:
+                f.write(f"{t!r},{phi!r},{(phi - PHI0) / PHI0!r}\n")
+        rows.append({"cell": name, "dir": d, "stage": "main", "status": "completed", "values": values})
+    with open(os.path.join(folder, "matrix.json"), "w") as f:
+        json.dump({"title": title, "axes": axes, "cells": rows, "matrix": "synthetic"}, f)
+
+
+def front_summary(u_meas, u_pred, crossing, late_episode, profile_off):
+    ys = [0.01 + 0.02 * k for k in range(14)]
+    top, y0 = 0.28, 0.0
+    model_end = [(y - y0) / u_pred for y in ys]
+    ends = [m * (1.3 if late_episode else 1.0) for m in model_end]
+    sig = [9000 * (top - y) for y in ys]
+    prof = {"times_s": [1.0, 3.0], "sigma0_pa": sig}
+    for k, t in enumerate((1.0, 3.0)):
+        yf = y0 + u_pred * t
+        model = [9000 * (top - max(y, yf)) for y in ys]
+        prof[f"t{k}"] = {"time_s": t, "measured_pa": [m + profile_off * max(sig) for m in model],
+                         "model_passed_pa": model}
+    return {"phi0": PHI0, "height0_m": top,
+            "predicted": {"u_front_passed_phi_m_per_s": u_pred, "u_front_phi_c_option_m_per_s": 0.03},
+            "measured": {"u_front_m_per_s": u_meas, "u_front_se_m_per_s": 0.001, "phi0_bulk": 0.445,
+                         "phi_c_passed": 0.44, "crossing_time_s": crossing},
+            "episodes": {"y_m": ys, "end_s": ends, "model_end_passed_s": model_end},
+            "profiles": prof}
+
+
+def fig3(folder, broken):
+    cells = []
+    gamma_c = 0.25 if broken else 0.15
+    for g in GAMMAS:
+        for a in AS:
+            for mode in ("hpp", "dpp"):
+                ts = [0.05 * k for k in range(121)]
+                big = g >= gamma_c - 1e-9
+                if mode == "hpp":
+                    c = 0.02 if big else 0.001
+                    if big and g >= 0.15 and not broken:
+                        phi = [PHI0 * (1 - c * (1 - math.exp(-t / 1.5)) / (1 - math.exp(-4))) for t in ts]
+                    else:
+                        phi = [PHI0 * (1 - c * t / 6) for t in ts]
+                else:
+                    rate = -1e-3 if big else -PHI0 * 0.001 / 6
+                    kink = broken and g == 0.25
+                    phi = [PHI0 + rate * min(t, 5) + (rate * max(0.0, min(t, 5) - 1.5) if kink else 0) for t in ts]
+                end = [p for t, p in zip(ts, phi) if t >= 5.8]
+                s = {"compaction": {"dphi_rel_end_mean": (sum(end) / len(end) - PHI0) / PHI0}}
+                if mode == "dpp":
+                    s["front"] = front_summary(0.07 if broken else 0.05, 0.052, -1 if broken else 5.2,
+                                               broken, 0.2 if broken else 0.0)
+                    s["front"]["predicted"]["compaction_rate_per_s"] = (-1e-3 / 0.7) if broken else -1.05e-3
+                cells.append((f"{mode}-G{g}-A{a}", {"gamma": g, "A": a, "mode": mode}, s, list(zip(ts, phi))))
+    axes = [{"name": "gamma", "values": [str(g) for g in GAMMAS], "labels": [str(g) for g in GAMMAS]},
+            {"name": "A", "values": ["0.0431e-2", "0.431e-2"], "labels": AS},
+            {"name": "mode", "values": ["hpp", "dpp"], "labels": ["hpp", "dpp"]}]
+    write_matrix(folder, "synthetic Fig. 3", axes, cells)
+
+
+def fig4(folder, exponent):
+    cells = []
+    kappas = [3.1e-12, 6.1e-12, 1.5e-11, 3.05e-11, 6.1e-11]
+    for k in kappas:
+        for g in (0.2, 0.25):
+            for a in AS:
+                rate = -1e-3 * (k / 6.1e-11) ** exponent
+                ts = [0.05 * i for i in range(121)]
+                phi = [PHI0 + rate * t for t in ts]
+                s = {"compaction": {"dphi_rel_end_mean": rate * 6 / PHI0},
+                     "front": front_summary(0.05, 0.052, 5.2, False, 0.0)}
+                s["front"]["predicted"]["compaction_rate_per_s"] = -1e-3 * k / 6.1e-11
+                cells.append((f"k{k}-G{g}-A{a}", {"kappa": k, "gamma": g, "A": a}, s, list(zip(ts, phi))))
+    axes = [{"name": "kappa", "values": [str(k) for k in kappas], "labels": [str(k) for k in kappas]}]
+    write_matrix(folder, "synthetic Fig. 4", axes, cells)
+
+
+def claims(*args):
+    p = subprocess.run([tool, *args], capture_output=True, text=True)
+    if p.returncode != 0:
+        sys.exit(f"paper-claims {' '.join(args)} exited {p.returncode}: {p.stderr}")
+    rows = {}
+    for line in p.stdout.splitlines():
+        if line.startswith("| ") and not line.startswith("| claim") and not line.startswith("|---"):
+            cols = [c.strip() for c in line.strip("|").split(" | ")]
+            rows[cols[0]] = cols[-1]
+    return rows
+
+
+shutil.rmtree(work, ignore_errors=True)
+fig3(os.path.join(work, "good3"), False)
+fig3(os.path.join(work, "bad3"), True)
+fig4(os.path.join(work, "good4"), 1.0)
+fig4(os.path.join(work, "bad4"), 0.5)
+good = claims("--fig3", os.path.join(work, "good3"), "--fig4", os.path.join(work, "good4"))
+bad = claims("--fig3", os.path.join(work, "bad3"), "--fig4", os.path.join(work, "bad4"))
+errors = []
+if len(good) < 15:
+    errors.append(f"expected at least 15 claims, got {len(good)}: {list(good)}")
+for claim, verdict in good.items():
+    if not verdict.startswith("pass"):
+        errors.append(f"good data: '{claim}' is '{verdict}', expected pass")
+must_fail = ["threshold Γc, HPP", "threshold Γc, DPP", "HPP: the rate falls", "DPP: the initial rate is constant",
+             "DPP: the initial rate is Eq. 21", "front speed, Eq. 25 (Fig. 3", "the front crosses the layer (Fig. 3",
+             "episode ends at the probes' depths (Fig. 3", "P'(y) against Eq. 27 (Fig. 3", "Fig. 4: the rate scales",
+             "Fig. 4: the rate at each κ0"]
+for prefix in must_fail:
+    hit = [c for c in bad if c.startswith(prefix)]
+    if not hit:
+        errors.append(f"no claim starting '{prefix}' in {list(bad)}")
+    elif "FAIL" not in bad[hit[0]]:
+        errors.append(f"broken data: '{hit[0]}' is '{bad[hit[0]]}', expected FAIL")
+# the collapse holds in the bad Fig. 4 too (every cell of one kappa0 has one rate)
+coll = [c for c in bad if c.startswith("Fig. 4: the curves of one κ0 collapse")]
+if not coll or not bad[coll[0]].startswith("pass"):
+    errors.append(f"collapse in the exponent-0.5 data: {bad.get(coll[0]) if coll else 'missing'}, expected pass")
+# a folder that is not a matrix: refused naming it
+p = subprocess.run([tool, "--fig3", os.path.join(work, "nowhere")], capture_output=True, text=True)
+if p.returncode == 0 or "nowhere" not in p.stderr:
+    errors.append(f"a missing --fig3 folder was not refused by name: {p.returncode} {p.stderr}")
+# pending: a Fig. 3 folder with the Gamma = 0.3 cells not completed
+part = os.path.join(work, "part3")
+shutil.copytree(os.path.join(work, "good3"), part)
+with open(os.path.join(part, "matrix.json")) as f:
+    m = json.load(f)
+for c in m["cells"]:
+    if c["values"]["gamma"] == 0.3:
+        c["status"] = "pending"
+with open(os.path.join(part, "matrix.json"), "w") as f:
+    json.dump(m, f)
+rows = claims("--fig3", part)
+th = rows.get("threshold Γc, HPP (Fig. 3a)", "")
+if not th.startswith("pending"):
+    errors.append(f"threshold with Γ = 0.3 missing: '{th}', expected pending")
+if errors:
+    print("\n".join(errors))
+    sys.exit(1)
+print(f"paper-claims: {len(good)} claims pass on the constructed data, {len(must_fail)} fail when broken")
