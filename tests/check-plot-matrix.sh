@@ -49,6 +49,13 @@ need "$work/m/figures/compaction.dphi_rel_end_mean.png" "$work/m/figures/compact
 need "$work/curves.png" "$work/curves.pdf"
 "$src/tools/plot-matrix" "$work/m" --curves
 need "$work/m/figures/curves.png" "$work/m/figures/curves.pdf"
+# the paper's Fig. 3 layout: one panel per model, Gamma by colour, another axis by line style
+"$src/tools/plot-matrix" "$work/m" --curves --panels mode --lines gamma --styles seed --out "$work/styled.png"
+need "$work/styled.png"
+cmp -s "$work/curves.png" "$work/styled.png" && { echo "--styles changed nothing"; exit 1; }
+if "$src/tools/plot-matrix" "$work/m" --curves --lines gamma --styles gamma 2>"$work/err.txt"; then
+  echo "plot-matrix accepted --styles on the --lines axis"; exit 1
+fi
 
 # reference marks (a paper's values): drawn, so the chart differs from the one without them
 "$src/tools/plot-matrix" "$work/m" --curves --panels mode --lines gamma --mark-y -1:"paper: 1 %" --mark-x 0.001 \
