@@ -77,6 +77,8 @@ add_test(NAME paper_claims
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-paper-claims.py ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/paper-claims-test)
 set_tests_properties(paper_claims PROPERTIES LABELS matrix)
+add_test(NAME docs_paper_claims_current
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-paper-claims-current.sh ${PROJECT_SOURCE_DIR})
 # SIGTERM / SIGINT stop a run with its outputs and an "interrupted" summary (issue 12).
 add_test(NAME run_interrupt COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-interrupt.sh $<TARGET_FILE:liquefy>
          ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/interrupt-test)

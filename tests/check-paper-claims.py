@@ -173,6 +173,23 @@ rows = claims("--fig3", part)
 th = rows.get("threshold Γc, HPP (Fig. 3a)", "")
 if not th.startswith("pending"):
     errors.append(f"threshold with Γ = 0.3 missing: '{th}', expected pending")
+# --insert fills a document's marked block; --check then passes, and fails once the data change
+doc = os.path.join(work, "doc.md")
+with open(doc, "w") as f:
+    f.write("before\n<!-- BEGIN paper-claims -->\nstale\n<!-- END paper-claims -->\nafter\n")
+check = lambda folder: subprocess.run([tool, "--fig3", folder, "--check", doc], capture_output=True, text=True)  # noqa: E731
+if check(os.path.join(work, "good3")).returncode == 0:
+    errors.append("--check passed on a stale table")
+subprocess.run([tool, "--fig3", os.path.join(work, "good3"), "--insert", doc], check=True, capture_output=True)
+text = open(doc).read()
+if not (text.startswith("before\n<!-- BEGIN paper-claims --fig3 ") and text.endswith("<!-- END paper-claims -->\nafter\n")
+        and "| threshold Γc, HPP (Fig. 3a) |" in text):
+    errors.append(f"--insert wrote an unexpected document:\n{text[:300]}")
+if check(os.path.join(work, "good3")).returncode != 0:
+    errors.append("--check failed right after --insert")
+p = check(os.path.join(work, "bad3"))
+if p.returncode == 0 or "not current" not in p.stderr:
+    errors.append(f"--check passed on other data: {p.stderr}")
 if errors:
     print("\n".join(errors))
     sys.exit(1)
