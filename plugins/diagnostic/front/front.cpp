@@ -19,11 +19,15 @@
 // measured P'(y) at `profile_times` beside Eq. 27 (P' = sigma0(y) above the front,
 // sigma0(y_front) below) for the fitted front and for Eq. 25's speed from the same y0 (with the
 // final layer average as phi_c: model_eq25; with phi_c_passed below: model_passed).
-// Eq. 25 with the compacted porosity where it is: phi_c_passed is the porosity (measure_layer's
-// monolayer measure) at the run's end of the rows the front has passed, the slab
-// [d, min(y_front - d/2, H - 2 d)] (d the mean diameter, H the layer's height then; the half
-// grain keeps the front's own row out); beside it phi0_bulk, the same measure of the initial bulk
-// window [d, H0 - 2 d], so both porosities exclude the wall's row and the rough surface.
+// Eq. 25 with the porosities where the front has been: the rows it has passed are the slab
+// [d, y_pass], d the mean diameter and y_pass the lowest front height of the last three windows
+// less one grid row (the row holding the front is still compacting), at most H - 2 d (H the
+// layer's height at the end). phi_c_passed is that slab's porosity at the end (measure_layer's
+// monolayer measure); phi0_passed is the porosity the same grains had at the start: the initial
+// slab [d, b0] holding the same solid volume (the grains below the front only moved down), read
+// from the initial solid-volume profile. Both exclude the wall's row; the packing's porosity
+// varies with height, so phi0 is taken over the same grains, not the whole bulk (phi0_bulk,
+// [d, H0 - 2 d], is reported beside it). u_sy (Eq. 22) keeps the layer's phi0 and kappa(phi0).
 // front.csv: per window, its end t, its centre t_window, the three front heights, the mean ratio
 // and the layer porosity.
 // Parameters: window [s], threshold [1], phi_c [1], fit_from, fit_to [1], column_width [m],
@@ -73,12 +77,28 @@ Fit line_fit(const std::vector<double>& x, const std::vector<double>& y) {
   return f;
 }
 
-// Monolayer porosity of the slab a < y < b (measure_layer's bulk measure: every grain's volume in
-// the slab over L (b - a) d).
-double slab_porosity(const World& w, double a, double b, double mean_diameter) {
+// Solid volume of every grain between the planes y = a and y = b [m^3].
+double slab_volume(const World& w, double a, double b) {
   double v = 0;
   for (std::size_t i = 0; i < w.size(); ++i) v += sphere_slab_volume(w.y[i], w.r[i], a, b);
-  return 1.0 - v / (w.width * (b - a) * mean_diameter);
+  return v;
+}
+
+// The initial solid volume below each height, from y = base in steps of h: V(base + k h).
+std::vector<double> cumulative_volume(const World& w, double base, double h, std::size_t n) {
+  std::vector<double> bins(n, 0.0);
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    const double lo = w.y[i] - w.r[i] - base, hi = w.y[i] + w.r[i] - base;
+    if (hi <= 0) continue;
+    const auto k0 = static_cast<std::size_t>(std::max(0.0, std::floor(lo / h)));
+    const auto k1 = std::min(n, static_cast<std::size_t>(std::ceil(hi / h)));
+    for (std::size_t k = k0; k < k1; ++k)
+      bins[k] += sphere_slab_volume(w.y[i], w.r[i], base + h * static_cast<double>(k),
+                                    base + h * static_cast<double>(k + 1));
+  }
+  std::vector<double> cum(n + 1, 0.0);
+  for (std::size_t k = 0; k < n; ++k) cum[k + 1] = cum[k] + bins[k];
+  return cum;
 }
 
 class Front final : public Diagnostic {
@@ -116,6 +136,11 @@ class Front final : public Diagnostic {
     const LayerMeasure lm0 = measure_layer(c.world, column_);
     d_mean_ = lm0.mean_diameter;
     phi0_bulk_ = lm0.bulk_porosity;
+    // initial solid volume above y = d in 0.01 d steps, to the layer's top and a grain beyond
+    // (linear between entries: b0 to ~1e-6 of its height on a lattice, the worst case of kinks)
+    v0_step_ = 0.01 * d_mean_;
+    v0_cum_ = cumulative_volume(c.world, d_mean_, v0_step_,
+                                static_cast<std::size_t>(std::ceil((lm0.height + d_mean_) / v0_step_)));
     out.columns({"t_window", "y_front", "depth_front", "ratio_mean", "phi", "y_front_usy", "y_front_usx"});
   }
 
@@ -182,10 +207,26 @@ class Front final : public Diagnostic {
     const double u25 = phi0 > phi_end ? theory::front_speed(usy, phi0, phi_end) : kNaN;
     // the rows the front has passed, at the end: at least two grains thick, or no figure
     const LayerMeasure lm_end = measure_layer(c.world, column_);
-    const double d = lm_end.mean_diameter, y_last = samples_.empty() ? 0.0 : samples_.back().y;
-    const double pass_top = std::min(y_last - 0.5 * d, lm_end.height - 2 * d);
-    const double phi_pass = pass_top - d >= 2 * d ? slab_porosity(c.world, d, pass_top, d) : kNaN;
-    const double u_pass = phi0_bulk_ > phi_pass ? theory::front_speed(usy, phi0_bulk_, phi_pass) : kNaN;
+    const double d = d_mean_, L = c.world.width;
+    double y_front_end = samples_.empty() ? 0.0 : samples_.back().y;
+    for (std::size_t k = samples_.size() >= 3 ? samples_.size() - 3 : 0; k < samples_.size(); ++k)
+      y_front_end = std::min(y_front_end, samples_[k].y);
+    const double pass_top = std::min(y_front_end - dy_, lm_end.height - 2 * d);
+    double phi_pass = kNaN, phi0_pass = kNaN, pass_b0 = kNaN;
+    if (pass_top - d >= 2 * d && v0_cum_.size() > 1) {
+      const double v = slab_volume(c.world, d, pass_top);
+      phi_pass = 1.0 - v / (L * (pass_top - d) * d);
+      // the initial slab [d, b0] with the same solid volume (the table's last entry covers more
+      // than the layer: v lies inside it)
+      const auto it = std::lower_bound(v0_cum_.begin(), v0_cum_.end(), v);
+      if (it != v0_cum_.end() && it != v0_cum_.begin()) {
+        const auto k = static_cast<std::size_t>(it - v0_cum_.begin());
+        const double f = (v - v0_cum_[k - 1]) / (v0_cum_[k] - v0_cum_[k - 1]);
+        pass_b0 = d + v0_step_ * (static_cast<double>(k - 1) + f);
+        phi0_pass = 1.0 - v / (L * (pass_b0 - d) * d);
+      }
+    }
+    const double u_pass = phi0_pass > phi_pass ? theory::front_speed(usy, phi0_pass, phi_pass) : kNaN;
     s.set(c.name + ".phi0", phi0);
     s.set(c.name + ".height0_m", ref_.height);
     s.set(c.name + ".level_m", level_);
@@ -208,8 +249,10 @@ class Front final : public Diagnostic {
     s.set(c.name + ".measured.compaction_rate_per_s", fc.slope);
     s.set(c.name + ".measured.phi_end", phi_end);
     s.set(c.name + ".measured.phi0_bulk", phi0_bulk_);
+    s.set(c.name + ".measured.phi0_passed", phi0_pass);
     s.set(c.name + ".measured.phi_c_passed", phi_pass);
     s.set(c.name + ".measured.passed_top_m", std::isfinite(phi_pass) ? pass_top : kNaN);
+    s.set(c.name + ".measured.passed_initial_top_m", pass_b0);
     s.set(c.name + ".measured.crossing_time_s", t_cross);
     s.set(c.name + ".cross_check.u_front_from_usy_m_per_s", fu.slope);
     s.set(c.name + ".cross_check.u_front_from_usx_m_per_s", fx.slope);
@@ -306,8 +349,8 @@ class Front final : public Diagnostic {
   };
   template <class A, class S>
   static void fields(A& a, S& s) {
-    a(s.ref_, s.avg_, s.level_, s.top_, s.dy_, s.wall_speed_, s.d_mean_, s.phi0_bulk_, s.samples_, s.p_rows_,
-      s.ratio_rows_, s.y_rows_);
+    a(s.ref_, s.avg_, s.level_, s.top_, s.dy_, s.wall_speed_, s.d_mean_, s.phi0_bulk_, s.v0_step_,
+      s.v0_cum_, s.samples_, s.p_rows_, s.ratio_rows_, s.y_rows_);
   }
   double avg_window() const { return samples_.size() > 1 ? samples_[1].t - samples_[0].t : 0.0; }
 
@@ -316,7 +359,8 @@ class Front final : public Diagnostic {
   std::vector<double> profile_times_;
   LayerReference ref_;
   WindowedProfiles avg_;
-  double level_ = 0, top_ = 0, dy_ = 0, wall_speed_ = 0, d_mean_ = 0, phi0_bulk_ = 0;
+  double level_ = 0, top_ = 0, dy_ = 0, wall_speed_ = 0, d_mean_ = 0, phi0_bulk_ = 0, v0_step_ = 0;
+  std::vector<double> v0_cum_;  // initial solid volume in [d, d + k v0_step_] [m^3]
   std::vector<Sample> samples_;
   std::vector<std::vector<double>> p_rows_, ratio_rows_;
   std::vector<double> y_rows_;
