@@ -9,11 +9,13 @@ Fig. 3 folder: Gamma 0.05 .. 0.3 x A {0.0431, 0.431 cm} x {hpp, dpp}, 6 s each, 
     (ratio 0.95): pass; the same rate in every cell: pass.
   - front: u_front 0.05 m/s against Eq. 25's 0.052 (0.96): pass; crossing 5.2 s: pass;
     episodes end as the model says: pass; P'(y) equal to the model: pass.
-The second run changes one thing per claim and expects each to FAIL: Gamma_c moved to 0.25,
-HPP linear (no fall), a DPP rate doubled after 1.5 s, Eq. 21 off by 30 %, the front at 0.07 m/s,
-no crossing, an episode ending late, a profile 20 % off.
 Fig. 4 folder: kappa0 at five values x Gamma x A, rates proportional to kappa0 (exponent 1,
-collapse exact, Eq. 21 exact): pass; then rates proportional to kappa0^0.5: the exponent FAILs.
+collapse exact, Eq. 21 exact), the front as above: pass.
+Then one folder per claim with that one thing broken (Gamma_c moved to 0.25, HPP linear, a DPP
+rate doubling after 1.5 s, Eq. 21 off by 30 %, one cell's rate 1.5x, the front at 0.07 m/s, no
+crossing, an episode ending late, a profile 20 % off; in Fig. 4 rates going as kappa0^0.5, one
+Gamma's rates 1.3x, the front at 0.07 m/s): that claim must FAIL. A replica that compacts at
+Gamma = 0.1 must fail the threshold; cells not completed make their claims pending.
 
   check-paper-claims.py SOURCE_DIR WORK_DIR
 """
@@ -68,9 +70,10 @@ def front_summary(u_meas, u_pred, crossing, late_episode, profile_off):
             "profiles": prof}
 
 
-def fig3(folder, broken):
+def fig3(folder, brk=""):
+    """brk: the one thing broken (see the docstring), or '' for the good data."""
     cells = []
-    gamma_c = 0.25 if broken else 0.15
+    gamma_c = 0.25 if brk == "threshold" else 0.15
     for g in GAMMAS:
         for a in AS:
             for mode in ("hpp", "dpp"):
@@ -78,20 +81,23 @@ def fig3(folder, broken):
                 big = g >= gamma_c - 1e-9
                 if mode == "hpp":
                     c = 0.02 if big else 0.001
-                    if big and g >= 0.15 and not broken:
+                    if big and brk != "hpp_linear":
                         phi = [PHI0 * (1 - c * (1 - math.exp(-t / 1.5)) / (1 - math.exp(-4))) for t in ts]
                     else:
                         phi = [PHI0 * (1 - c * t / 6) for t in ts]
                 else:
                     rate = -1e-3 if big else -PHI0 * 0.001 / 6
-                    kink = broken and g == 0.25
+                    if brk == "same" and g == 0.3 and a == AS[1]:
+                        rate *= 1.5
+                    kink = brk == "dpp_kink" and g == 0.25
                     phi = [PHI0 + rate * min(t, 5) + (rate * max(0.0, min(t, 5) - 1.5) if kink else 0) for t in ts]
                 end = [p for t, p in zip(ts, phi) if t >= 5.8]
                 s = {"compaction": {"dphi_rel_end_mean": (sum(end) / len(end) - PHI0) / PHI0}}
                 if mode == "dpp":
-                    s["front"] = front_summary(0.07 if broken else 0.05, 0.052, -1 if broken else 5.2,
-                                               broken, 0.2 if broken else 0.0)
-                    s["front"]["predicted"]["compaction_rate_per_s"] = (-1e-3 / 0.7) if broken else -1.05e-3
+                    s["front"] = front_summary(0.07 if brk == "front_speed" else 0.05, 0.052,
+                                               -1 if brk == "crossing" else 5.2, brk == "episode",
+                                               0.2 if brk == "profile" else 0.0)
+                    s["front"]["predicted"]["compaction_rate_per_s"] = -1e-3 / (0.7 if brk == "eq21" else 1 / 1.05)
                 cells.append((f"{mode}-G{g}-A{a}", {"gamma": g, "A": a, "mode": mode}, s, list(zip(ts, phi))))
     axes = [{"name": "gamma", "values": [str(g) for g in GAMMAS], "labels": [str(g) for g in GAMMAS]},
             {"name": "A", "values": ["0.0431e-2", "0.431e-2"], "labels": AS},
@@ -99,17 +105,19 @@ def fig3(folder, broken):
     write_matrix(folder, "synthetic Fig. 3", axes, cells)
 
 
-def fig4(folder, exponent):
+def fig4(folder, brk=""):
     cells = []
     kappas = [3.1e-12, 6.1e-12, 1.5e-11, 3.05e-11, 6.1e-11]
     for k in kappas:
         for g in (0.2, 0.25):
             for a in AS:
-                rate = -1e-3 * (k / 6.1e-11) ** exponent
+                rate = -1e-3 * (k / 6.1e-11) ** (0.5 if brk == "exponent" else 1.0)
+                if brk == "collapse" and g == 0.25:
+                    rate *= 1.3
                 ts = [0.05 * i for i in range(121)]
                 phi = [PHI0 + rate * t for t in ts]
                 s = {"compaction": {"dphi_rel_end_mean": rate * 6 / PHI0},
-                     "front": front_summary(0.05, 0.052, 5.2, False, 0.0)}
+                     "front": front_summary(0.07 if brk == "front4" else 0.05, 0.052, 5.2, False, 0.0)}
                 s["front"]["predicted"]["compaction_rate_per_s"] = -1e-3 * k / 6.1e-11
                 cells.append((f"k{k}-G{g}-A{a}", {"kappa": k, "gamma": g, "A": a}, s, list(zip(ts, phi))))
     axes = [{"name": "kappa", "values": [str(k) for k in kappas], "labels": [str(k) for k in kappas]}]
@@ -124,44 +132,63 @@ def claims(*args):
     for line in p.stdout.splitlines():
         if line.startswith("| ") and not line.startswith("| claim") and not line.startswith("|---"):
             cols = [c.strip() for c in line.strip("|").split(" | ")]
-            rows[cols[0]] = cols[-1]
+            rows[cols[0]] = cols[-2]  # the verdict (the last column names the cells)
     return rows
 
 
 shutil.rmtree(work, ignore_errors=True)
-fig3(os.path.join(work, "good3"), False)
-fig3(os.path.join(work, "bad3"), True)
-fig4(os.path.join(work, "good4"), 1.0)
-fig4(os.path.join(work, "bad4"), 0.5)
-good = claims("--fig3", os.path.join(work, "good3"), "--fig4", os.path.join(work, "good4"))
-bad = claims("--fig3", os.path.join(work, "bad3"), "--fig4", os.path.join(work, "bad4"))
 errors = []
-if len(good) < 15:
-    errors.append(f"expected at least 15 claims, got {len(good)}: {list(good)}")
+F3, F4 = os.path.join(work, "good3"), os.path.join(work, "good4")
+fig3(F3)
+fig4(F4)
+good = claims("--fig3", F3, "--fig4", F4)
+if len(good) < 17:
+    errors.append(f"expected 17 claims, got {len(good)}: {list(good)}")
 for claim, verdict in good.items():
     if not verdict.startswith("pass"):
         errors.append(f"good data: '{claim}' is '{verdict}', expected pass")
-must_fail = ["threshold Γc, HPP", "threshold Γc, DPP", "HPP: the rate falls", "DPP: the initial rate is constant",
-             "DPP: the initial rate is Eq. 21", "front speed, Eq. 25 (Fig. 3", "the front crosses the layer (Fig. 3",
-             "episode ends at the probes' depths (Fig. 3", "P'(y) against Eq. 27 (Fig. 3", "Fig. 4: the rate scales",
-             "Fig. 4: the rate at each κ0"]
-for prefix in must_fail:
-    hit = [c for c in bad if c.startswith(prefix)]
-    if not hit:
-        errors.append(f"no claim starting '{prefix}' in {list(bad)}")
-    elif "FAIL" not in bad[hit[0]]:
-        errors.append(f"broken data: '{hit[0]}' is '{bad[hit[0]]}', expected FAIL")
-# the collapse holds in the bad Fig. 4 too (every cell of one kappa0 has one rate)
-coll = [c for c in bad if c.startswith("Fig. 4: the curves of one κ0 collapse")]
-if not coll or not bad[coll[0]].startswith("pass"):
-    errors.append(f"collapse in the exponent-0.5 data: {bad.get(coll[0]) if coll else 'missing'}, expected pass")
+# one thing broken per folder: that claim must fail
+breaks3 = {"threshold": ["threshold Γc, HPP", "threshold Γc, DPP"], "hpp_linear": ["HPP: the rate falls"],
+           "dpp_kink": ["DPP: the initial rate is constant"], "eq21": ["DPP: the initial rate is Eq. 21"],
+           "same": ["DPP: the same initial rate"], "front_speed": ["front speed, Eq. 25 (Fig. 3"],
+           "crossing": ["the front crosses the layer (Fig. 3"], "episode": ["episode ends at the probes' depths (Fig. 3"],
+           "profile": ["P'(y) against Eq. 27 (Fig. 3"]}
+breaks4 = {"exponent": ["Fig. 4: the rate scales"], "collapse": ["Fig. 4: the curves of one κ0 collapse"],
+           "front4": ["front speed, Eq. 25 (Fig. 4"]}
+for brk, prefixes in list(breaks3.items()) + list(breaks4.items()):
+    f3, f4 = F3, F4
+    if brk in breaks3:
+        f3 = os.path.join(work, "bad3-" + brk)
+        fig3(f3, brk)
+    else:
+        f4 = os.path.join(work, "bad4-" + brk)
+        fig4(f4, brk)
+    rows = claims("--fig3", f3, "--fig4", f4)
+    for prefix in prefixes:
+        hit = [c for c in rows if c.startswith(prefix)]
+        if not hit:
+            errors.append(f"{brk}: no claim starting '{prefix}'")
+        elif "FAIL" not in rows[hit[0]]:
+            errors.append(f"{brk}: '{hit[0]}' is '{rows[hit[0]]}', expected FAIL")
+# a replica that compacts at Gamma = 0.1 (the second packing) breaks the threshold, and the row shows its range
+rep = os.path.join(work, "replicas")
+write_matrix(rep, "synthetic replicas", [], [
+    ("hpp-G0.1-A0.0431cm", {"gamma": 0.1, "A": AS[0], "mode": "hpp"}, {"compaction": {"dphi_rel_end_mean": -0.005}},
+     [(0.05 * k, PHI0) for k in range(121)])])
+rows = claims("--fig3", F3, "--replicas", rep)
+th = rows.get("threshold Γc, HPP (Fig. 3a)", "")
+if "FAIL" not in th:
+    errors.append(f"a replica compacting 0.5 % at Γ = 0.1: threshold '{th}', expected FAIL")
+p = subprocess.run([tool, "--fig3", F3, "--replicas", rep], capture_output=True, text=True)
+if "0.1: 0.10 % to 0.50 % (2)" not in p.stdout:
+    errors.append("the threshold row does not show the replica range at Γ = 0.1")
 # a folder that is not a matrix: refused naming it
 p = subprocess.run([tool, "--fig3", os.path.join(work, "nowhere")], capture_output=True, text=True)
 if p.returncode == 0 or "nowhere" not in p.stderr:
     errors.append(f"a missing --fig3 folder was not refused by name: {p.returncode} {p.stderr}")
-# pending: a Fig. 3 folder with the Gamma = 0.3 cells not completed
+# pending: the Gamma = 0.3 cells not completed: every claim that needs them says so
 part = os.path.join(work, "part3")
-shutil.copytree(os.path.join(work, "good3"), part)
+shutil.copytree(F3, part)
 with open(os.path.join(part, "matrix.json")) as f:
     m = json.load(f)
 for c in m["cells"]:
@@ -170,9 +197,10 @@ for c in m["cells"]:
 with open(os.path.join(part, "matrix.json"), "w") as f:
     json.dump(m, f)
 rows = claims("--fig3", part)
-th = rows.get("threshold Γc, HPP (Fig. 3a)", "")
-if not th.startswith("pending"):
-    errors.append(f"threshold with Γ = 0.3 missing: '{th}', expected pending")
+for claim in ("threshold Γc, HPP (Fig. 3a)", "HPP: the rate falls with time (Fig. 3a)",
+              "DPP: the initial rate is constant (Fig. 3b)", "front speed, Eq. 25 (Fig. 3, Γ ≥ 0.2)"):
+    if "pending" not in rows.get(claim, "") or "Γ 0.3" not in rows.get(claim, ""):
+        errors.append(f"Γ = 0.3 not completed: '{claim}' is '{rows.get(claim)}', expected it pending on Γ 0.3")
 # --insert fills a document's marked block; --check then passes, and fails once the data change
 doc = os.path.join(work, "doc.md")
 with open(doc, "w") as f:
@@ -187,10 +215,10 @@ if not (text.startswith("before\n<!-- BEGIN paper-claims --fig3 ") and text.ends
     errors.append(f"--insert wrote an unexpected document:\n{text[:300]}")
 if check(os.path.join(work, "good3")).returncode != 0:
     errors.append("--check failed right after --insert")
-p = check(os.path.join(work, "bad3"))
+p = check(os.path.join(work, "bad3-threshold"))
 if p.returncode == 0 or "not current" not in p.stderr:
     errors.append(f"--check passed on other data: {p.stderr}")
 if errors:
     print("\n".join(errors))
     sys.exit(1)
-print(f"paper-claims: {len(good)} claims pass on the constructed data, {len(must_fail)} fail when broken")
+print(f"paper-claims: {len(good)} claims pass on the constructed data; each of {len(breaks3) + len(breaks4)} breaks fails its claim")

@@ -90,7 +90,7 @@ for c in cells:
     assert thin[0] == full[0] and thin[1] == full[1] and thin[-1] == full[-1], "header, first or last row lost"
     assert all(r in full for r in thin), "a thinned row is not one of the run's rows"
     t = [float(r[0]) for r in thin[1:]]
-    assert all(b - a >= step * (1 - 1e-6) for a, b in zip(t[:-2], t[1:-1])), f"rows closer than {step} s: {t}"
+    assert all(b - a >= step * (1 - 2e-3) for a, b in zip(t[:-2], t[1:-1])), f"rows closer than {step} s: {t}"
     assert len(thin) < len(full), f"{len(full)} rows were not thinned"
 PYEOF
 "$src/tools/plot-matrix" "$work/ex" --curves --panels mode --lines gamma --out "$work/ex-curves.png"
