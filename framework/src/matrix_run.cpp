@@ -493,7 +493,8 @@ std::string file_hash_uncached(const fs::path& p) { return hex(fnv1a(read_file(p
 }  // namespace
 
 // The framework's own libraries (libliquefy*.so beside the core library): a change in the
-// scheduler or the fluid numerics changes results as surely as a plugin's.
+// scheduler or the fluid numerics changes results as surely as a plugin's. Not the commit
+// label's library (libliquefy-commit.so): a new commit of the same code is the same build.
 const std::vector<fs::path>& core_libraries() {
   static const std::vector<fs::path> libs = [] {
     std::vector<fs::path> out;
@@ -503,7 +504,8 @@ const std::vector<fs::path>& core_libraries() {
       std::error_code ec;
       for (const auto& e : fs::directory_iterator(dir, ec)) {
         const std::string n = e.path().filename().string();
-        if (n.rfind("libliquefy", 0) == 0 && n.find(".so") != std::string::npos && e.is_regular_file())
+        if (n.rfind("libliquefy", 0) == 0 && n.find(".so") != std::string::npos &&
+            n.rfind("libliquefy-commit.so", 0) != 0 && e.is_regular_file())
           out.push_back(e.path());
       }
       std::sort(out.begin(), out.end());

@@ -223,7 +223,9 @@ void check_meta(const Simulation::Impl& I, const CheckFigures& F, const fs::path
   in(ver, com, abi, ini, libs, build, inputs, dt, steps);
   in.finish();
   const std::string where = (run_dir / "checkpoint.bin").string();
-  if (abi != kAbiVersion || com != commit())
+  // The build is compared by its bytes below (executable, framework and plugin libraries), not by
+  // the commit label: a later commit that changed no code resumes.
+  if (abi != kAbiVersion)
     throw Error(where + ": written by liquefy " + ver + " (commit " + com + ", plugin ABI " + std::to_string(abi) +
                 "); this is " + version() + " (commit " + commit() +
                 "): resume it with the build that wrote it (a resumed run continues bit for bit only on the same code)");
