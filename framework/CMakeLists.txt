@@ -27,7 +27,9 @@ target_link_libraries(liquefy_core
 target_compile_features(liquefy_core PUBLIC cxx_std_20)
 target_compile_definitions(liquefy_core PRIVATE
   LIQUEFY_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_FULL_LIBDIR}/liquefy/plugins")
-set_target_properties(liquefy_core PROPERTIES OUTPUT_NAME liquefy EXPORT_NAME core)
+# $ORIGIN: the core finds the commit library beside it, installed or not (a RUNPATH serves only
+# its own object's dependencies)
+set_target_properties(liquefy_core PROPERTIES OUTPUT_NAME liquefy EXPORT_NAME core BUILD_RPATH "$ORIGIN" INSTALL_RPATH "$ORIGIN")
 
 add_executable(liquefy app/main.cpp)
 target_link_libraries(liquefy PRIVATE liquefy_core liquefy_warnings)

@@ -2,6 +2,9 @@
 // key), expectations on synthetic results (each kind passing and failing, replicas, cells that
 // did not complete), and the cell identity hash. The runner itself (processes, resume, locks,
 // crashes, SLURM) is exercised through the CLI by tests/check-matrix.sh and check-matrix-slurm.sh.
+#include <dlfcn.h>
+
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <filesystem>
 
@@ -11,6 +14,8 @@
 #include "liquefy/matrix_run.hpp"
 #include "liquefy/registry.hpp"
 #include "liquefy/scenario.hpp"
+#include "liquefy/version.hpp"
+#include "../framework/src/build_files.hpp"
 #include "support.hpp"
 
 using namespace liquefy;
@@ -342,4 +347,23 @@ TEST_CASE("cell identity: the hash follows values and input files, not the threa
   CHECK(hash({"run.title=other"}) != h0);
   write_file(dir + "/p.txt", slurp(data("small-packing.txt")) + "\n");
   CHECK(hash({}) != h0);
+}
+
+TEST_CASE("build identity: the framework's libraries' bytes, not the commit label", "[matrix][checkpoint]") {
+  // A matrix cell is up to date, and a checkpoint resumable, while the code that made it is the
+  // same: the commit label lives in libliquefy-commit.so, which the identity leaves out, so a
+  // commit that changes no code (docs, results) keeps every finished cell.
+  std::vector<std::string> names;
+  for (const auto& p : liquefy::core_libraries()) names.push_back(p.filename().string());
+  INFO("core libraries: " << names.size());
+  for (const char* lib : {"libliquefy.so", "libliquefy-fluid.so", "libliquefy-pressure.so"})
+    CHECK(std::find(names.begin(), names.end(), lib) != names.end());
+  for (const auto& n : names) CHECK(n.rfind("libliquefy-commit.so", 0) != 0);
+  // the label is the commit library's, and that library sits beside the core (the exclusion is live)
+  Dl_info label{}, core{};
+  REQUIRE(::dladdr(reinterpret_cast<void*>(&liquefy::commit), &label) != 0);
+  REQUIRE(::dladdr(reinterpret_cast<void*>(&liquefy::cell_hash), &core) != 0);
+  CHECK(std::filesystem::path(label.dli_fname).filename() == "libliquefy-commit.so");
+  CHECK(std::filesystem::path(core.dli_fname).filename() == "libliquefy.so");
+  CHECK(std::filesystem::path(label.dli_fname).parent_path() == std::filesystem::path(core.dli_fname).parent_path());
 }
