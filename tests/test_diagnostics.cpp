@@ -233,78 +233,92 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
   TimeSeries out(rig.dir + "/front.csv");
   const auto c = rig.ctx("front");
   front->start(c, out);
-  // Three more trackers for Eq. 25 at the passed rows: one stopped at 6 s and one at 12 s (the
-  // front at 0.14 and 0.26 m bounds the passed rows), one at 14 s (the front has crossed: the bulk's
-  // top H - 2 d bounds them) and one at 0.1 s (less than two grains passed: no figure)
-  auto mid = make<Diagnostic>("front", {{"window", "0.05"}});
-  auto early = make<Diagnostic>("front", {{"window", "0.05"}});
-  auto crossed = make<Diagnostic>("front", {{"window", "0.05"}});
-  TimeSeries out_mid(rig.dir + "/mid.csv"), out_early(rig.dir + "/early.csv"), out_crossed(rig.dir + "/crossed.csv");
-  const auto c_mid = rig.ctx("mid"), c_early = rig.ctx("early"), c_crossed = rig.ctx("crossed");
-  mid->start(c_mid, out_mid);
-  early->start(c_early, out_early);
-  crossed->start(c_crossed, out_crossed);
   const LayerReference ref = layer_reference(rig.w, &rig.fluid, 0.02);
   const double gs = ref.grad_sigma0, H = ref.height, u = 0.02, y0 = 0.02;
   std::mt19937_64 rng(5);
   std::normal_distribution<double> noise(0.0, 1.0);
   FluidGrid& g = rig.fluid.g_;
   const double wall_speed = rig.drive.amplitude * rig.drive.omega;
-  // The layer has compacted by the end: every free grain's height scaled by 0.97 (row spacing
-  // 9.7 mm) when a tracker ends, and restored after.
-  const double squeeze = 0.97, d = 0.01, L = rig.w.width;
-  const World initial = rig.w;
-  auto squeezed = [&](auto&& f) {
-    for (std::size_t i = 0; i < rig.w.size(); ++i)
-      if (rig.w.kind[i] == GrainKind::Free) rig.w.y[i] = squeeze * initial.y[i];
-    f();
-    rig.w.y = initial.y;
-  };
-  Summary s, s_mid, s_early, s_crossed;
-  for (int k = 0; k <= 1400; ++k) {
-    rig.w.time = 0.01 * k;  // 0 .. 14 s in steps of 10 ms
-    const double yf = y0 + u * rig.w.time;
-    for (std::size_t iy = 0; iy < g.ny(); ++iy)
-      for (std::size_t ix = 0; ix < g.nx(); ++ix) {
-        const double y = g.yc(iy), sigma = gs * (H - std::max(y, yf));
-        const std::size_t cell = g.index(ix, iy);
-        rig.fluid.p_[cell] = sigma + 0.05 * gs * g.dy() * noise(rng);
-        g.usy()[cell] = y > yf ? -ref.u_sy0 : 0.0;
-        g.usx()[cell] = y > yf ? 0.0 : wall_speed * std::sin(rig.drive.omega * rig.w.time);
+  // The prescribed field at time t on a rig; the layer squeezed (every free grain's height x 0.97,
+  // rows 9.7 mm apart: compacted) from t_squeeze on.
+  const double squeeze = 0.97, d = 0.01;
+  const World lattice0 = rig.w;
+  auto set_field = [&](Rig& r, double t, double t_squeeze, double noise_amp) {
+    r.w.time = t;
+    for (std::size_t i = 0; i < r.w.size(); ++i)
+      r.w.y[i] = lattice0.y[i] * (t >= t_squeeze - 1e-9 && r.w.kind[i] == GrainKind::Free ? squeeze : 1.0);
+    const double yf = y0 + u * t;
+    FluidGrid& rg = r.fluid.g_;
+    for (std::size_t iy = 0; iy < rg.ny(); ++iy)
+      for (std::size_t ix = 0; ix < rg.nx(); ++ix) {
+        const double y = rg.yc(iy), sigma = gs * (H - std::max(y, yf));
+        const std::size_t cell = rg.index(ix, iy);
+        r.fluid.p_[cell] = sigma + noise_amp * gs * rg.dy() * noise(rng);
+        rg.usy()[cell] = y > yf ? -ref.u_sy0 : 0.0;
+        rg.usx()[cell] = y > yf ? 0.0 : wall_speed * std::sin(r.drive.omega * t);
       }
-    if (k <= 1200) front->execute(c, out);
-    crossed->execute(c_crossed, out_crossed);
-    if (k <= 600) mid->execute(c_mid, out_mid);
-    if (k <= 10) early->execute(c_early, out_early);
-    if (k == 10) squeezed([&] { early->end(c_early, s_early); });
-    if (k == 600) squeezed([&] { mid->end(c_mid, s_mid); });
-    if (k == 1200) squeezed([&] { front->end(c, s); });
+  };
+  // The main tracker: 0 .. 12 s in steps of 10 ms, 5 % noise, squeezed in its last window.
+  for (int k = 0; k <= 1200; ++k) {
+    set_field(rig, 0.01 * k, 11.9, 0.05);
+    front->execute(c, out);
   }
-  squeezed([&] { crossed->end(c_crossed, s_crossed); });
+  Summary s;
+  front->end(c, s);
   auto num = [&](const std::string& k) { return std::get<double>(*s.get(k)); };
+  // More trackers for Eq. 25 at the passed rows, each on its own rig: to 6 s (squeezed in its
+  // last window), to 14 s (the front reaches the surface at 12.75 s; squeezed only from 13.5 s,
+  // after it) and to 0.1 s (less than two grains passed: no figure).
+  auto tracker = [&](const std::string& name, int steps, double t_squeeze) {
+    auto r = std::make_unique<Rig>(name);
+    r->drive = rig.drive;
+    auto f = make<Diagnostic>("front", {{"window", "0.05"}});
+    TimeSeries o(r->dir + "/" + name + ".csv");
+    const auto cx = r->ctx(name);
+    f->start(cx, o);
+    for (int k = 0; k <= steps; ++k) {
+      set_field(*r, 0.01 * k, t_squeeze, 0.0);
+      f->execute(cx, o);
+    }
+    Summary sum;
+    f->end(cx, sum);
+    o.flush();
+    return std::make_pair(std::move(sum), read_csv(r->dir + "/" + name + ".csv"));
+  };
+  const auto [s_mid, csv_mid] = tracker("mid", 600, 5.9);
+  const auto [s_crossed, csv_crossed] = tracker("crossed", 1400, 13.5);
+  const auto [s_early, csv_early] = tracker("early", 10, 0.0);
   // Eq. 25 at the passed rows, computed here from the grains directly: phi_c over [d, top] of
   // the squeezed layer; phi0 over the initial slab [d, b0] holding the same solid volume (b0 by
-  // bisection on the unsqueezed lattice). The tracker reads b0 from a table in 0.01 d steps,
-  // linear in between: 1e-5 covers that interpolation (5e-5 was measured at 0.05 d steps).
+  // bisection on the lattice, as the tracker solves it: to 1e-9).
+  const double L = rig.w.width;
+  World squeezed = lattice0;
+  for (std::size_t i = 0; i < squeezed.size(); ++i)
+    if (squeezed.kind[i] == GrainKind::Free) squeezed.y[i] *= squeeze;
+  auto volume = [](const World& w, double a, double b) {
+    double v = 0;
+    for (std::size_t i = 0; i < w.size(); ++i) v += sphere_slab_volume(w.y[i], w.r[i], a, b);
+    return v;
+  };
+  // the lowest front height of the last three windows, less one grid row
+  auto passed_top = [&](const Csv& fc, double t) {
+    REQUIRE(fc.rows.size() >= 3);
+    double y_min = fc.rows.back()[fc.col("y_front")];
+    for (std::size_t k = fc.rows.size() - 3; k < fc.rows.size(); ++k) y_min = std::min(y_min, fc.rows[k][fc.col("y_front")]);
+    CHECK(y_min == Approx(y0 + u * t).margin(2 * g.dy()));  // the front the field prescribes, to a row
+    return y_min - g.dy();
+  };
   auto check_passed = [&](const Summary& sum, const std::string& name, double top) {
     auto get = [&](const std::string& k) { return std::get<double>(*sum.get(name + "." + k)); };
     INFO(name << ": passed rows [d, " << top << "] m");
     CHECK(get("measured.passed_top_m") == Approx(top).epsilon(1e-12));
-    World end = initial;
-    for (std::size_t i = 0; i < end.size(); ++i)
-      if (end.kind[i] == GrainKind::Free) end.y[i] *= squeeze;
-    auto volume = [](const World& w, double a, double b) {
-      double v = 0;
-      for (std::size_t i = 0; i < w.size(); ++i) v += sphere_slab_volume(w.y[i], w.r[i], a, b);
-      return v;
-    };
-    const double v = volume(end, d, top);
+    const double v = volume(squeezed, d, top);
     double lo = d, hi = 0.3;
-    for (int it = 0; it < 100; ++it) ((volume(initial, d, 0.5 * (lo + hi)) < v) ? lo : hi) = 0.5 * (lo + hi);
+    for (int it = 0; it < 100; ++it) ((volume(lattice0, d, 0.5 * (lo + hi)) < v) ? lo : hi) = 0.5 * (lo + hi);
     const double phi_c = 1 - v / (L * (top - d) * d), phi0 = 1 - v / (L * (lo - d) * d);
     CHECK(get("measured.phi_c_passed") == Approx(phi_c).epsilon(1e-12));
-    CHECK(get("measured.passed_initial_top_m") == Approx(lo).epsilon(1e-5));
-    CHECK(get("measured.phi0_passed") == Approx(phi0).epsilon(1e-5));
+    CHECK(get("measured.passed_initial_top_m") == Approx(lo).epsilon(1e-9));
+    CHECK(get("measured.phi0_passed") == Approx(phi0).epsilon(1e-9));
     // and the lattice's porosities, squeezed and not, up to the part rows at the slabs' ends: a
     // slab end in a row moves the solid fraction by at most (pi/4 - pi/6) times half a row over
     // the slab's height
@@ -314,22 +328,23 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
           Approx(theory::front_speed(ref.u_sy0, get("measured.phi0_passed"), get("measured.phi_c_passed")))
               .epsilon(1e-12));
   };
-  // 6 s and 12 s: the lowest front height of the last three windows, less one grid row
-  auto passed_top = [&](const std::string& file, double t) {
-    const Csv fc = read_csv(rig.dir + "/" + file);
-    REQUIRE(fc.rows.size() >= 3);
-    double y_min = fc.rows.back()[fc.col("y_front")];
-    for (std::size_t k = fc.rows.size() - 3; k < fc.rows.size(); ++k) y_min = std::min(y_min, fc.rows[k][fc.col("y_front")]);
-    CHECK(y_min == Approx(y0 + u * t).margin(2 * g.dy()));  // the front the field prescribes, to a row
-    return y_min - g.dy();
-  };
-  out_mid.flush();
+  check_passed(s_mid, "mid", passed_top(csv_mid, 6));
   out.flush();
-  check_passed(s_mid, "mid", passed_top("mid.csv", 6));
-  check_passed(s, "front", passed_top("front.csv", 12));
-  // 14 s: crossed (the front at the surface); the bulk's top H - 2 d = 0.97 * 0.27 + 0.005 - 0.02
-  check_passed(s_crossed, "crossed", squeeze * 0.27 + 0.005 - 2 * d);
+  check_passed(s, "front", passed_top(read_csv(rig.dir + "/front.csv"), 12));
   CHECK(num("front.measured.phi0_bulk") == Approx(1 - M_PI / 6).epsilon(1e-12));  // 24.5 whole rows
+  // crossed: measured at the last window below the bulk's top, before the squeeze: the same
+  // grains at the same porosity (no compaction counted after the crossing), so no Eq. 25 figure
+  {
+    auto get = [&](const std::string& k) { return std::get<double>(*s_crossed.get("crossed." + k)); };
+    CHECK(get("measured.passed_time_s") < 13.5);
+    CHECK(get("measured.passed_top_m") <= H - 2 * d + 1e-12);
+    // (the slab's top is where two rows touch, the cross-section vanishes: b0 to nanometres)
+    CHECK(get("measured.phi0_passed") == Approx(get("measured.phi_c_passed")).epsilon(1e-7));
+    CHECK(std::isnan(get("predicted.u_front_passed_phi_m_per_s")));
+    CHECK(get("measured.initial_rate_per_s") == Approx(0.0).margin(1e-12));  // an unchanged layer
+  }
+  (void)csv_crossed;
+  (void)csv_early;
   // 0.1 s: under two grains passed: no figure
   CHECK(std::isnan(std::get<double>(*s_early.get("early.measured.phi_c_passed"))));
   CHECK(std::isnan(std::get<double>(*s_early.get("early.predicted.u_front_passed_phi_m_per_s"))));

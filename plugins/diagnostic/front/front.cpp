@@ -21,13 +21,18 @@
 // final layer average as phi_c: model_eq25; with phi_c_passed below: model_passed).
 // Eq. 25 with the porosities where the front has been: the rows it has passed are the slab
 // [d, y_pass], d the mean diameter and y_pass the lowest front height of the last three windows
-// less one grid row (the row holding the front is still compacting), at most H - 2 d (H the
-// layer's height at the end). phi_c_passed is that slab's porosity at the end (measure_layer's
-// monolayer measure); phi0_passed is the porosity the same grains had at the start: the initial
-// slab [d, b0] holding the same solid volume (the grains below the front only moved down), read
-// from the initial solid-volume profile. Both exclude the wall's row; the packing's porosity
-// varies with height, so phi0 is taken over the same grains, not the whole bulk (phi0_bulk,
-// [d, H0 - 2 d], is reported beside it). u_sy (Eq. 22) keeps the layer's phi0 and kappa(phi0).
+// less one grid row (the row holding the front is still compacting). Taken at the last window
+// in which y_pass lies below the bulk's top H - 2 d (H the layer's height then): at the end of a
+// run whose front is still rising, just before the front reaches the surface otherwise (so that
+// compaction after the crossing is not counted). phi_c_passed is that slab's porosity then
+// (measure_layer's monolayer measure); phi0_passed is the porosity the same grains had at the
+// start: the initial slab [d, b0] holding the same solid volume (the grains below the front
+// only moved down), b0 solved on the initial grains. Both exclude the wall's row; the packing's
+// porosity varies with height, so phi0 is taken over the same grains, not the whole bulk
+// (phi0_bulk, [d, H0 - 2 d], is reported beside it). u_sy (Eq. 22) keeps the layer's phi0 and
+// kappa(phi0). measured.initial_rate_per_s: d<phi>/dt fitted over the windows in [0.5, 2.5] s,
+// the same span in every run (the paper's initial, linear phase; compaction_rate_per_s spans
+// the front's sweep, which depends on the run's length).
 // front.csv: per window, its end t, its centre t_window, the three front heights, the mean ratio
 // and the layer porosity.
 // Parameters: window [s], threshold [1], phi_c [1], fit_from, fit_to [1], column_width [m],
@@ -84,21 +89,22 @@ double slab_volume(const World& w, double a, double b) {
   return v;
 }
 
-// The initial solid volume below each height, from y = base in steps of h: V(base + k h).
-std::vector<double> cumulative_volume(const World& w, double base, double h, std::size_t n) {
-  std::vector<double> bins(n, 0.0);
-  for (std::size_t i = 0; i < w.size(); ++i) {
-    const double lo = w.y[i] - w.r[i] - base, hi = w.y[i] + w.r[i] - base;
-    if (hi <= 0) continue;
-    const auto k0 = static_cast<std::size_t>(std::max(0.0, std::floor(lo / h)));
-    const auto k1 = std::min(n, static_cast<std::size_t>(std::ceil(hi / h)));
-    for (std::size_t k = k0; k < k1; ++k)
-      bins[k] += sphere_slab_volume(w.y[i], w.r[i], base + h * static_cast<double>(k),
-                                    base + h * static_cast<double>(k + 1));
+// The height b above a at which the grains (heights y, radii r) hold the solid volume v between
+// a and b: bisection on the monotone slab volume, to 1e-12 of the span; NaN when v exceeds it.
+double slab_top_for_volume(const std::vector<double>& y, const std::vector<double>& r, double a, double v) {
+  auto volume = [&](double b) {
+    double s = 0;
+    for (std::size_t i = 0; i < y.size(); ++i) s += sphere_slab_volume(y[i], r[i], a, b);
+    return s;
+  };
+  double lo = a, hi = a;
+  for (std::size_t i = 0; i < y.size(); ++i) hi = std::max(hi, y[i] + r[i]);
+  if (!(v > 0) || volume(hi) < v) return kNaN;
+  for (int it = 0; it < 200 && hi - lo > 1e-12 * (hi - a); ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (volume(mid) < v ? lo : hi) = mid;
   }
-  std::vector<double> cum(n + 1, 0.0);
-  for (std::size_t k = 0; k < n; ++k) cum[k + 1] = cum[k] + bins[k];
-  return cum;
+  return 0.5 * (lo + hi);
 }
 
 class Front final : public Diagnostic {
@@ -136,11 +142,8 @@ class Front final : public Diagnostic {
     const LayerMeasure lm0 = measure_layer(c.world, column_);
     d_mean_ = lm0.mean_diameter;
     phi0_bulk_ = lm0.bulk_porosity;
-    // initial solid volume above y = d in 0.01 d steps, to the layer's top and a grain beyond
-    // (linear between entries: b0 to ~1e-6 of its height on a lattice, the worst case of kinks)
-    v0_step_ = 0.01 * d_mean_;
-    v0_cum_ = cumulative_volume(c.world, d_mean_, v0_step_,
-                                static_cast<std::size_t>(std::ceil((lm0.height + d_mean_) / v0_step_)));
+    y0_grains_.assign(c.world.y.begin(), c.world.y.end());  // for phi0 of the passed grains
+    r_grains_.assign(c.world.r.begin(), c.world.r.end());
     out.columns({"t_window", "y_front", "depth_front", "ratio_mean", "phi", "y_front_usy", "y_front_usx"});
   }
 
@@ -167,6 +170,14 @@ class Front final : public Diagnostic {
     const LayerMeasure lm = measure_layer(c.world, column_);
     out.row(c.world.time, {avg_.t_mid(), y_front, top_ - y_front, mean, lm.porosity, still_usy, y_usx});
     samples_.push_back({avg_.t_mid(), y_front, lm.porosity, still_usy, y_usx});
+    // the rows the front has passed, while below the bulk's top (see the header)
+    double y_pass = y_front;
+    for (std::size_t k = samples_.size() >= 3 ? samples_.size() - 3 : 0; k < samples_.size(); ++k)
+      y_pass = std::min(y_pass, samples_[k].y);
+    y_pass -= dy_;
+    if (y_pass < lm.height - 2 * d_mean_) {
+      passed_ = {avg_.t_mid(), y_pass, slab_volume(c.world, d_mean_, y_pass)};
+    }
     p_rows_.push_back(m.p);
     ratio_rows_.push_back(m.grad_ratio);
     y_rows_ = m.y;
@@ -205,27 +216,22 @@ class Front final : public Diagnostic {
     const double usy = ref_.u_sy0, phi0 = ref_.phi0;
     const double phi_end = samples_.empty() ? phi0 : samples_.back().phi;
     const double u25 = phi0 > phi_end ? theory::front_speed(usy, phi0, phi_end) : kNaN;
-    // the rows the front has passed, at the end: at least two grains thick, or no figure
-    const LayerMeasure lm_end = measure_layer(c.world, column_);
-    const double d = d_mean_, L = c.world.width;
-    double y_front_end = samples_.empty() ? 0.0 : samples_.back().y;
-    for (std::size_t k = samples_.size() >= 3 ? samples_.size() - 3 : 0; k < samples_.size(); ++k)
-      y_front_end = std::min(y_front_end, samples_[k].y);
-    const double pass_top = std::min(y_front_end - dy_, lm_end.height - 2 * d);
+    // the rows the front has passed (measured in execute()): at least two grains thick, or no figure
+    const double d = d_mean_, L = c.world.width, pass_top = passed_.top;
     double phi_pass = kNaN, phi0_pass = kNaN, pass_b0 = kNaN;
-    if (pass_top - d >= 2 * d && v0_cum_.size() > 1) {
-      const double v = slab_volume(c.world, d, pass_top);
-      phi_pass = 1.0 - v / (L * (pass_top - d) * d);
-      // the initial slab [d, b0] with the same solid volume (the table's last entry covers more
-      // than the layer: v lies inside it)
-      const auto it = std::lower_bound(v0_cum_.begin(), v0_cum_.end(), v);
-      if (it != v0_cum_.end() && it != v0_cum_.begin()) {
-        const auto k = static_cast<std::size_t>(it - v0_cum_.begin());
-        const double f = (v - v0_cum_[k - 1]) / (v0_cum_[k] - v0_cum_[k - 1]);
-        pass_b0 = d + v0_step_ * (static_cast<double>(k - 1) + f);
-        phi0_pass = 1.0 - v / (L * (pass_b0 - d) * d);
-      }
+    if (passed_.t >= 0 && pass_top - d >= 2 * d) {
+      phi_pass = 1.0 - passed_.volume / (L * (pass_top - d) * d);
+      pass_b0 = slab_top_for_volume(y0_grains_, r_grains_, d, passed_.volume);
+      if (std::isfinite(pass_b0)) phi0_pass = 1.0 - passed_.volume / (L * (pass_b0 - d) * d);
     }
+    // the initial, linear phase's rate over the same span in every run
+    std::vector<double> ti, pi;
+    for (const auto& q : samples_)
+      if (q.t >= 0.5 && q.t <= 2.5) {
+        ti.push_back(q.t);
+        pi.push_back(q.phi);
+      }
+    const Fit fi = line_fit(ti, pi);
     const double u_pass = phi0_pass > phi_pass ? theory::front_speed(usy, phi0_pass, phi_pass) : kNaN;
     s.set(c.name + ".phi0", phi0);
     s.set(c.name + ".height0_m", ref_.height);
@@ -252,6 +258,8 @@ class Front final : public Diagnostic {
     s.set(c.name + ".measured.phi0_passed", phi0_pass);
     s.set(c.name + ".measured.phi_c_passed", phi_pass);
     s.set(c.name + ".measured.passed_top_m", std::isfinite(phi_pass) ? pass_top : kNaN);
+    s.set(c.name + ".measured.passed_time_s", std::isfinite(phi_pass) ? passed_.t : kNaN);
+    s.set(c.name + ".measured.initial_rate_per_s", fi.slope);
     s.set(c.name + ".measured.passed_initial_top_m", pass_b0);
     s.set(c.name + ".measured.crossing_time_s", t_cross);
     s.set(c.name + ".cross_check.u_front_from_usy_m_per_s", fu.slope);
@@ -349,8 +357,8 @@ class Front final : public Diagnostic {
   };
   template <class A, class S>
   static void fields(A& a, S& s) {
-    a(s.ref_, s.avg_, s.level_, s.top_, s.dy_, s.wall_speed_, s.d_mean_, s.phi0_bulk_, s.v0_step_,
-      s.v0_cum_, s.samples_, s.p_rows_, s.ratio_rows_, s.y_rows_);
+    a(s.ref_, s.avg_, s.level_, s.top_, s.dy_, s.wall_speed_, s.d_mean_, s.phi0_bulk_, s.y0_grains_,
+      s.r_grains_, s.passed_, s.samples_, s.p_rows_, s.ratio_rows_, s.y_rows_);
   }
   double avg_window() const { return samples_.size() > 1 ? samples_[1].t - samples_[0].t : 0.0; }
 
@@ -359,8 +367,11 @@ class Front final : public Diagnostic {
   std::vector<double> profile_times_;
   LayerReference ref_;
   WindowedProfiles avg_;
-  double level_ = 0, top_ = 0, dy_ = 0, wall_speed_ = 0, d_mean_ = 0, phi0_bulk_ = 0, v0_step_ = 0;
-  std::vector<double> v0_cum_;  // initial solid volume in [d, d + k v0_step_] [m^3]
+  double level_ = 0, top_ = 0, dy_ = 0, wall_speed_ = 0, d_mean_ = 0, phi0_bulk_ = 0;
+  std::vector<double> y0_grains_, r_grains_;  // the grains at the start (heights, radii) [m]
+  struct Passed {
+    double t = -1, top = 0, volume = 0;  // window time, slab top [m], solid volume in [d, top] [m^3]
+  } passed_;
   std::vector<Sample> samples_;
   std::vector<std::vector<double>> p_rows_, ratio_rows_;
   std::vector<double> y_rows_;
