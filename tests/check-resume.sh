@@ -118,6 +118,14 @@ grep -q '"status": "interrupted at t = .* by SIGTERM"' "$work/term-B/summary.jso
 [[ -s "$work/term-B/checkpoint.bin" ]] || { echo "SIGTERM wrote no checkpoint"; exit 1; }
 "$cli" resume "$work/term-B" --quiet 2> "$work/term-B.resume.err" || { cat "$work/term-B.resume.err"; exit 1; }
 same "$work/term-A" "$work/term-B"
+echo "a packing named through '..' (as a matrix names it from its folder) resumes:"
+dotted=(--set run.duration=0.08 --set run.checkpoint_interval=0.02 --set fluid.plugin=hpp
+        --set "initializer.file=$src/tests/data/../data/small-packing.txt")
+"$cli" run "$scenario" "${dotted[@]}" --out "$work/dots-A" --quiet 2> "$work/dots-A.err"
+start "$work/dots-B" run "$scenario" "${dotted[@]}"
+kill_after_checkpoint "$work/dots-B"
+"$cli" resume "$work/dots-B" --quiet 2> "$work/dots-B.resume.err" || { cat "$work/dots-B.resume.err"; exit 1; }
+same "$work/dots-A" "$work/dots-B"
 echo "a run with checkpoints is the run without them (hpp, drained, dpp restart = true):"
 "$cli" run "$scenario" "${sets[@]}" --set run.checkpoint_interval=0.03 --out "$work/term-C" --quiet 2> "$work/term-C.err"
 same "$work/term-A" "$work/term-C"

@@ -183,8 +183,11 @@ std::vector<std::pair<std::string, std::string>> input_digests(const Simulation:
     const OptionSet& opts = sec.plugin ? sec.plugin->options : run_options();
     for (const auto& spec : opts.specs()) {
       if (!spec.input_file || !sec.params.has(spec.name) || sec.params.string(spec.name).empty()) continue;
-      const fs::path p = fs::absolute(sec.params.path(spec.name));
+      // the file's canonical name: a matrix names it through its own folder (../data/x), the
+      // run folder's resolved.ini, which a resume reads, by the normal path
       std::error_code ec;
+      fs::path p = fs::weakly_canonical(fs::absolute(sec.params.path(spec.name)), ec);
+      if (ec) p = fs::absolute(sec.params.path(spec.name)).lexically_normal();
       out.emplace_back("[" + sec.name + "] " + spec.name + " = " + p.string(),
                        fs::is_regular_file(p, ec) ? sha256_file(p) : std::string("missing"));
     }
@@ -249,12 +252,29 @@ void check_meta(const Simulation::Impl& I, const CheckFigures& F, const fs::path
     throw Error(where + ": written by another build of liquefy (" + was +
                 ": their SHA-256 differ from this one's): resume with the build that wrote it");
   }
+  // each input file by its key, canonical name and content (a name is compared normalised: a
+  // checkpoint may predate the canonical names)
   const auto now = input_digests(I);
-  for (std::size_t k = 0; k < inputs.size(); ++k)
-    if (k >= now.size() || now[k] != inputs[k])
+  auto split = [](const std::string& entry) {  // "[sec] key = path" -> ("[sec] key", normal path)
+    const auto eq = entry.find(" = ");
+    if (eq == std::string::npos) return std::make_pair(entry, std::string());
+    std::error_code ec;
+    fs::path p = fs::weakly_canonical(fs::path(entry.substr(eq + 3)), ec);
+    if (ec) p = fs::path(entry.substr(eq + 3)).lexically_normal();
+    return std::make_pair(entry.substr(0, eq), p.string());
+  };
+  if (now.size() != inputs.size())
+    throw Error(where + ": the checkpoint's run read " + std::to_string(inputs.size()) + " input files, this one " +
+                std::to_string(now.size()) + " (the scenario resolves differently now)");
+  for (std::size_t k = 0; k < inputs.size(); ++k) {
+    if (split(now[k].first) != split(inputs[k].first))
+      throw Error(where + ": the checkpoint's run read " + inputs[k].first + ", this one " + now[k].first +
+                  " (the scenario resolves differently now)");
+    if (now[k].second != inputs[k].second)
       throw Error(where + ": the input file " + inputs[k].first +
                   " changed after the checkpoint was written (its SHA-256 differs): the run's state "
                   "comes from the old file; start a new run");
+  }
   if (dt != F.dt || steps != F.steps) {
     std::ostringstream m;
     m.precision(17);
