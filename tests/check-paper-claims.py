@@ -14,7 +14,7 @@ collapse exact, Eq. 21 exact), the front as above: pass.
 Then one folder per claim with that one thing broken (Gamma_c moved to 0.25, HPP linear, a DPP
 rate doubling after 1.5 s, Eq. 21 off by 30 %, one cell's rate 1.5x, the front at 0.07 m/s, no
 crossing, an episode ending late, a profile 20 % off; in Fig. 4 rates going as kappa0^0.5, one
-Gamma's rates 1.3x, the front at 0.07 m/s): that claim must FAIL. A replica that compacts at
+Gamma's rates 1.3x, Eq. 21 off by 30 %, the front at 0.07 m/s): that claim must FAIL. A replica that compacts at
 Gamma = 0.1 must fail the threshold; cells not completed make their claims pending.
 
   check-paper-claims.py SOURCE_DIR WORK_DIR
@@ -65,7 +65,7 @@ def front_summary(u_meas, u_pred, crossing, late_episode, profile_off):
     return {"phi0": PHI0, "height0_m": top,
             "predicted": {"u_front_passed_phi_m_per_s": u_pred, "u_front_phi_c_option_m_per_s": 0.03},
             "measured": {"u_front_m_per_s": u_meas, "u_front_se_m_per_s": 0.001, "phi0_bulk": 0.445,
-                         "phi_c_passed": 0.44, "crossing_time_s": crossing},
+                         "phi0_passed": 0.446, "phi_c_passed": 0.44, "crossing_time_s": crossing},
             "episodes": {"y_m": ys, "end_s": ends, "model_end_passed_s": model_end},
             "profiles": prof}
 
@@ -118,7 +118,7 @@ def fig4(folder, brk=""):
                 phi = [PHI0 + rate * t for t in ts]
                 s = {"compaction": {"dphi_rel_end_mean": rate * 6 / PHI0},
                      "front": front_summary(0.07 if brk == "front4" else 0.05, 0.052, 5.2, False, 0.0)}
-                s["front"]["predicted"]["compaction_rate_per_s"] = -1e-3 * k / 6.1e-11
+                s["front"]["predicted"]["compaction_rate_per_s"] = -1e-3 * k / 6.1e-11 * (1.3 if brk == "eq21_4" else 1)
                 cells.append((f"k{k}-G{g}-A{a}", {"kappa": k, "gamma": g, "A": a}, s, list(zip(ts, phi))))
     axes = [{"name": "kappa", "values": [str(k) for k in kappas], "labels": [str(k) for k in kappas]}]
     write_matrix(folder, "synthetic Fig. 4", axes, cells)
@@ -142,6 +142,9 @@ F3, F4 = os.path.join(work, "good3"), os.path.join(work, "good4")
 fig3(F3)
 fig4(F4)
 good = claims("--fig3", F3, "--fig4", F4)
+shown = subprocess.run([tool, "--fig3", F3], capture_output=True, text=True).stdout
+if "φ0 0.4460, φc 0.4400" not in shown:
+    errors.append("the front row does not show the passed rows' φ0 and φc")
 if len(good) < 17:
     errors.append(f"expected 17 claims, got {len(good)}: {list(good)}")
 for claim, verdict in good.items():
@@ -154,7 +157,7 @@ breaks3 = {"threshold": ["threshold Γc, HPP", "threshold Γc, DPP"], "hpp_linea
            "crossing": ["the front crosses the layer (Fig. 3"], "episode": ["episode ends at the probes' depths (Fig. 3"],
            "profile": ["P'(y) against Eq. 27 (Fig. 3"]}
 breaks4 = {"exponent": ["Fig. 4: the rate scales"], "collapse": ["Fig. 4: the curves of one κ0 collapse"],
-           "front4": ["front speed, Eq. 25 (Fig. 4"]}
+           "eq21_4": ["Fig. 4: the rate at each κ0"], "front4": ["front speed, Eq. 25 (Fig. 4"]}
 for brk, prefixes in list(breaks3.items()) + list(breaks4.items()):
     f3, f4 = F3, F4
     if brk in breaks3:
