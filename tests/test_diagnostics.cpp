@@ -247,7 +247,9 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
     r.w.time = t;
     for (std::size_t i = 0; i < r.w.size(); ++i)
       r.w.y[i] = lattice0.y[i] * (t >= t_squeeze - 1e-9 && r.w.kind[i] == GrainKind::Free ? squeeze : 1.0);
-    const double yf = y0 + u * t;
+    // (13.0 .. 13.3 s: the drained layer pressurised again, the front back at the wall for a
+    // moment; the tracker's first sweep ends before it)
+    const double yf = t >= 13.0 && t < 13.3 ? 0.0 : y0 + u * t;
     FluidGrid& rg = r.fluid.g_;
     for (std::size_t iy = 0; iy < rg.ny(); ++iy)
       for (std::size_t ix = 0; ix < rg.nx(); ++ix) {
@@ -333,9 +335,18 @@ TEST_CASE("front tracker on a synthetic front with noise: u_front, cross-checks,
   check_passed(s, "front", passed_top(read_csv(rig.dir + "/front.csv"), 12));
   CHECK(num("front.measured.phi0_bulk") == Approx(1 - M_PI / 6).epsilon(1e-12));  // 24.5 whole rows
   // crossed: measured at the last window below the bulk's top, before the squeeze: the same
-  // grains at the same porosity (no compaction counted after the crossing), so no Eq. 25 figure
+  // grains at the same porosity (no compaction counted after the crossing), so no Eq. 25 figure;
+  // the re-pressurisation at 13 s (after the front drained the last row, 12.75 s) is not the
+  // front: the fit, the crossing (the front at 85 % of the 0.275 m layer: 10.7 s, to a row) and
+  // the episodes' ends are the first sweep's
   {
     auto get = [&](const std::string& k) { return std::get<double>(*s_crossed.get("crossed." + k)); };
+    CHECK(get("measured.u_front_m_per_s") == Approx(u).epsilon(0.02));
+    CHECK(get("measured.crossing_time_s") == Approx((0.85 * 0.275 - y0) / u).margin(g.dy() / u));
+    const auto& cy = *s_crossed.get_vector("crossed.episodes.y_m");
+    const auto& ce = *s_crossed.get_vector("crossed.episodes.end_s");
+    for (std::size_t k = 1; k < cy.size(); ++k)
+      if ((cy[k] - y0) / u < 12.5) CHECK(ce[k] == Approx((cy[k] - y0) / u).margin(0.06));
     CHECK(get("measured.passed_time_s") < 13.5);
     CHECK(get("measured.passed_top_m") <= H - 2 * d + 1e-12);
     // (the slab's top is where two rows touch, the cross-section vanishes: b0 to nanometres)

@@ -11,20 +11,24 @@
 // surface: the thickness of the rows not settling (window-mean u_sy above -threshold u_sy0,
 // Eq. 22) and of the rows still shaken (u_sx amplitude sqrt(2) rms above threshold A omega).
 //
-// Fit: y_front = y0 + u_front t (Eq. 26) over the windows after the front's lowest point while
-// it lies within (fit_from, fit_to) of the depth; the compaction rate d<phi>/dt over the same
-// span. summary.json: both beside Eqs. 21, 22, 25; per-row start and end of the pressurisation
+// The first sweep: from the layer's pressurisation (the front first below fit_to of the depth)
+// until the front has drained every row (at the top for three windows running), or the run's
+// end; a drained layer can pressurise again for a moment (measured: 7.4-7.8 s of the 10 s
+// Gamma = 0.25 paper run), and that is not the front. Fit: y_front = y0 + u_front t (Eq. 26)
+// over the sweep's windows after its lowest point while the front lies within
+// (fit_from, fit_to) of the depth, up to the crossing (the front at fit_to for three windows
+// running: crossing_time_s); the compaction rate d<phi>/dt over the same span. summary.json: both beside Eqs. 21, 22, 25; per-row start and end of the pressurisation
 // episode (Fig. 9 arrows; start: window-mean P' first reaches threshold sigma0(y); end: the
-// ratio falls below threshold for good), beside the front model's end (y - y0) / u_front; and
+// ratio falls below threshold for the rest of the first sweep), beside the front model's end (y - y0) / u_front; and
 // measured P'(y) at `profile_times` beside Eq. 27 (P' = sigma0(y) above the front,
 // sigma0(y_front) below) for the fitted front and for Eq. 25's speed from the same y0 (with the
 // final layer average as phi_c: model_eq25; with phi_c_passed below: model_passed).
 // Eq. 25 with the porosities where the front has been: the rows it has passed are the slab
 // [d, y_pass], d the mean diameter and y_pass the lowest front height of the last three windows
 // less one grid row (the row holding the front is still compacting). Taken at the last window
-// in which y_pass lies below the bulk's top H - 2 d (H the layer's height then): at the end of a
-// run whose front is still rising, just before the front reaches the surface otherwise (so that
-// compaction after the crossing is not counted). phi_c_passed is that slab's porosity then
+// of the first sweep in which y_pass lies below the bulk's top H - 2 d (H the layer's height
+// then): at the end of a run whose front is still rising, just before the front reaches the
+// surface otherwise (so that compaction after the crossing is not counted). phi_c_passed is that slab's porosity then
 // (measure_layer's monolayer measure); phi0_passed is the porosity the same grains had at the
 // start: the initial slab [d, b0] holding the same solid volume (the grains below the front
 // only moved down), b0 solved on the initial grains. Both exclude the wall's row; the packing's
@@ -175,36 +179,52 @@ class Front final : public Diagnostic {
     for (std::size_t k = samples_.size() >= 3 ? samples_.size() - 3 : 0; k < samples_.size(); ++k)
       y_pass = std::min(y_pass, samples_[k].y);
     y_pass -= dy_;
-    if (y_pass < lm.height - 2 * d_mean_) {
-      passed_ = {avg_.t_mid(), y_pass, slab_volume(c.world, d_mean_, y_pass)};
-    }
+    passed_.push_back({avg_.t_mid(), y_pass,
+                       y_pass < lm.height - 2 * d_mean_ ? slab_volume(c.world, d_mean_, y_pass) : kNaN});
     p_rows_.push_back(m.p);
     ratio_rows_.push_back(m.grad_ratio);
     y_rows_ = m.y;
   }
 
   void end(const DiagnosticContext& c, Summary& s) override {
-    // ---- front fit (Eq. 26) ----
-    std::size_t k_min = 0;
-    for (std::size_t k = 0; k < samples_.size(); ++k)
+    // ---- the first sweep: from the layer's pressurisation (the front first below fit_to of the
+    // depth) until the front has drained every row (at the top for three windows running; or the
+    // run's end): a later re-pressurisation of the drained layer is not the front. The crossing
+    // is the front's first reaching fit_to of the depth (three windows running) ----
+    const std::size_t ns = samples_.size();
+    const double y_cross = fit_to_ * top_;
+    std::size_t k_low = 0;
+    while (k_low < ns && !(samples_[k_low].y < y_cross)) ++k_low;
+    auto first_held = [&](double level) {  // the first window after k_low from which y >= level
+      for (std::size_t k = k_low + 1; k < ns; ++k) {  // holds three windows (or to the end)
+        bool held = true;
+        for (std::size_t j = k; j < std::min(ns, k + 3); ++j) held = held && samples_[j].y >= level;
+        if (held) return k;
+      }
+      return ns;
+    };
+    const std::size_t k_c = first_held(y_cross);           // the crossing (ns: none)
+    const std::size_t k_s = first_held(top_ - 0.5 * dy_);  // the sweep's end (ns: the run's)
+    std::size_t k_min = k_low;
+    for (std::size_t k = k_low; k < k_c; ++k)
       if (samples_[k].y < samples_[k_min].y) k_min = k;
-    auto fit_of = [&](double Sample::*field, double* t_cross) {
+    // ---- front fit (Eq. 26) over the first sweep ----
+    auto fit_of = [&](double Sample::*field) {
       std::vector<double> t, y;
-      for (std::size_t k = k_min; k < samples_.size(); ++k) {
+      for (std::size_t k = k_min; k < k_c; ++k) {
         const double v = samples_[k].*field;
         if (!std::isfinite(v)) continue;
         if (v > fit_from_ * top_ && v < fit_to_ * top_) {
           t.push_back(samples_[k].t);
           y.push_back(v);
         }
-        if (t_cross && *t_cross < 0 && !t.empty() && v >= fit_to_ * top_) *t_cross = samples_[k].t;
       }
       return std::make_pair(line_fit(t, y), t);
     };
-    double t_cross = -1;
-    const auto [ff, tfit] = fit_of(&Sample::y, &t_cross);
-    const Fit fu = fit_of(&Sample::y_usy, nullptr).first;
-    const Fit fx = fit_of(&Sample::y_usx, nullptr).first;
+    const double t_cross = k_c < ns ? samples_[k_c].t : -1.0;
+    const auto [ff, tfit] = fit_of(&Sample::y);
+    const Fit fu = fit_of(&Sample::y_usy).first;
+    const Fit fx = fit_of(&Sample::y_usx).first;
     // compaction rate over the front's sweep (the linear phase)
     std::vector<double> tp, ph;
     for (const auto& q : samples_)
@@ -216,13 +236,17 @@ class Front final : public Diagnostic {
     const double usy = ref_.u_sy0, phi0 = ref_.phi0;
     const double phi_end = samples_.empty() ? phi0 : samples_.back().phi;
     const double u25 = phi0 > phi_end ? theory::front_speed(usy, phi0, phi_end) : kNaN;
-    // the rows the front has passed (measured in execute()): at least two grains thick, or no figure
-    const double d = d_mean_, L = c.world.width, pass_top = passed_.top;
+    // the rows the front has passed, at the last window of the first sweep below the bulk's top
+    // (measured in execute()): at least two grains thick, or no figure
+    Passed pass;
+    for (std::size_t k = 0; k < std::min(k_s, passed_.size()); ++k)
+      if (std::isfinite(passed_[k].volume)) pass = passed_[k];
+    const double d = d_mean_, L = c.world.width, pass_top = pass.top;
     double phi_pass = kNaN, phi0_pass = kNaN, pass_b0 = kNaN;
-    if (passed_.t >= 0 && pass_top - d >= 2 * d) {
-      phi_pass = 1.0 - passed_.volume / (L * (pass_top - d) * d);
-      pass_b0 = slab_top_for_volume(y0_grains_, r_grains_, d, passed_.volume);
-      if (std::isfinite(pass_b0)) phi0_pass = 1.0 - passed_.volume / (L * (pass_b0 - d) * d);
+    if (pass.t >= 0 && pass_top - d >= 2 * d) {
+      phi_pass = 1.0 - pass.volume / (L * (pass_top - d) * d);
+      pass_b0 = slab_top_for_volume(y0_grains_, r_grains_, d, pass.volume);
+      if (std::isfinite(pass_b0)) phi0_pass = 1.0 - pass.volume / (L * (pass_b0 - d) * d);
     }
     // the initial, linear phase's rate over the same span in every run
     std::vector<double> ti, pi;
@@ -258,7 +282,7 @@ class Front final : public Diagnostic {
     s.set(c.name + ".measured.phi0_passed", phi0_pass);
     s.set(c.name + ".measured.phi_c_passed", phi_pass);
     s.set(c.name + ".measured.passed_top_m", std::isfinite(phi_pass) ? pass_top : kNaN);
-    s.set(c.name + ".measured.passed_time_s", std::isfinite(phi_pass) ? passed_.t : kNaN);
+    s.set(c.name + ".measured.passed_time_s", std::isfinite(phi_pass) ? pass.t : kNaN);
     s.set(c.name + ".measured.initial_rate_per_s", fi.slope);
     s.set(c.name + ".measured.passed_initial_top_m", pass_b0);
     s.set(c.name + ".measured.crossing_time_s", t_cross);
@@ -288,13 +312,15 @@ class Front final : public Diagnostic {
           ks = n;
           break;
         }
+      // within the first sweep (to the window the front drained the last row, or the run's end)
+      const std::size_t kend = std::min(k_s, ns - 1);
       bool pressurised = false;  // the row's gradient reached the threshold after the start
-      for (std::size_t n = ks; n < samples_.size() && !pressurised; ++n)
-        pressurised = ratio_rows_[n][k] >= threshold_;
-      if (pressurised && ratio_rows_.back()[k] < threshold_) {
-        std::size_t last = samples_.size() - 1;  // the last window at or above the threshold
+      for (std::size_t j = ks; j <= kend && !pressurised; ++j)
+        pressurised = ratio_rows_[j][k] >= threshold_;
+      if (pressurised && ratio_rows_[kend][k] < threshold_) {
+        std::size_t last = kend;  // the sweep's last window at or above the threshold
         while (ratio_rows_[last][k] < threshold_) --last;
-        end = samples_[last + 1].t;  // the first window of the final run below it
+        end = samples_[last + 1].t;  // the first window of the sweep's final run below it
       }
       ey.push_back(y);
       es.push_back(start);
@@ -371,7 +397,8 @@ class Front final : public Diagnostic {
   std::vector<double> y0_grains_, r_grains_;  // the grains at the start (heights, radii) [m]
   struct Passed {
     double t = -1, top = 0, volume = 0;  // window time, slab top [m], solid volume in [d, top] [m^3]
-  } passed_;
+  };                                     // (volume NaN: the slab reached the bulk's top)
+  std::vector<Passed> passed_;           // one per window
   std::vector<Sample> samples_;
   std::vector<std::vector<double>> p_rows_, ratio_rows_;
   std::vector<double> y_rows_;
