@@ -96,6 +96,16 @@ PYEOF
 "$src/tools/plot-matrix" "$work/ex" --curves --panels mode --lines gamma --out "$work/ex-curves.png"
 need "$work/ex-curves.png"
 "$src/tools/export-matrix" "$work/m" "$work/ex" --interval 0.0005 > /dev/null   # again: updates in place
+# a cell matrix.json lists as completed whose folder is being run again: not exported
+cp -r "$work/m" "$work/m-rerun"
+rerun=$(ls -d "$work/m-rerun/main"/*/ | head -n 1)
+/usr/bin/python3 - "$rerun/summary.json" <<'PYEOF'
+import json, sys
+s = json.load(open(sys.argv[1])); s["status"] = "started"; json.dump(s, open(sys.argv[1], "w"))
+PYEOF
+"$src/tools/export-matrix" "$work/m-rerun" "$work/ex-rerun" > "$work/export.log" 2>&1
+grep -q "exported 7/8 completed cells" "$work/export.log" || { cat "$work/export.log"; exit 1; }
+[[ ! -e "$work/ex-rerun/main/$(basename "$rerun")" ]] || { echo "a cell being run again was exported"; exit 1; }
 mkdir -p "$work/foreign" && echo keep > "$work/foreign/notes.txt"
 if "$src/tools/export-matrix" "$work/m" "$work/foreign" 2>"$work/err.txt"; then
   echo "export-matrix wrote into a folder it did not make"; exit 1
