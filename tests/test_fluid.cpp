@@ -128,6 +128,68 @@ TEST_CASE("temporal error follows the CVODE tolerance", "[fluid][physics]") {
   CHECK(e[0] < 1e-2);
 }
 
+TEST_CASE("coupled stepping: the run's coupling interval and tolerance against a tight reference",
+          "[fluid][physics]") {
+  // What a run does: the paper's grid (0.8 m x 0.28 m, 2 cm cells), a new source sample and new
+  // coefficients at every coupling step of dt_c = 5.3 us (20 solid steps), rtol 1e-3 and atol
+  // 1 Pa (the dpp defaults). The source is a band of compaction that rises and pulses
+  // (period 5 ms: De = t_d / T = 0.05, faster than the paper's shaking, so the transient
+  // matters), plus, as the grains give it, noise from sample to sample (uniform, as large as
+  // the band); the permeability changes with it. The reference is the same stepping at
+  // rtol 1e-9, atol 1e-6 Pa.
+  const double H = 0.28, W = 0.8, dtc = 5.3e-6, T = 5e-3, S0 = 2e-3;
+  const int n = 2000;  // two periods
+  auto run = [&](double rtol, double atol, DiffusionStats* stats) {
+    Column col(H, 0.02, W);
+    std::fill(col.phi.begin(), col.phi.end(), 0.44);
+    PressureDiffusion s(col.grid, kBeta, kEta, rtol, atol, 100000);
+    std::vector<double> S(col.grid.size());
+    std::vector<std::vector<double>> out;
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> noise(-1, 1);
+    for (int k = 0; k < n; ++k) {
+      const double t1 = dtc * (k + 1), yf = 0.05 + 0.1 * t1 / (n * dtc);
+      for (std::size_t iy = 0; iy < col.grid.ny(); ++iy)
+        for (std::size_t ix = 0; ix < col.grid.nx(); ++ix) {
+          const std::size_t q = col.grid.index(ix, iy);
+          const double x = (static_cast<double>(ix) + 0.5) * col.grid.dx(), y = col.grid.yc(iy);
+          const double band = std::exp(-std::pow((y - yf) / 0.03, 2));
+          const double pulse = 1 + 0.5 * std::sin(2 * M_PI * t1 / T);
+          S[q] = -S0 * band * pulse * (1 + 0.3 * std::cos(2 * M_PI * x / W)) + S0 * noise(rng);
+          col.kappa[q] = kKappa * (1 + 0.2 * band * std::sin(2 * M_PI * t1 / T + y / H));
+        }
+      s.set_coefficients(col.phi, col.kappa);
+      s.set_source(S);
+      s.advance(dtc * k, t1);
+      if ((k + 1) % 100 == 0) out.push_back(s.pressure());
+    }
+    if (stats) *stats = s.stats();
+    return out;
+  };
+  DiffusionStats st;
+  const auto p = run(1e-3, 1.0, &st);
+  const auto ref = run(1e-9, 1e-6, nullptr);
+  double worst = 0, scale = 0;
+  for (std::size_t j = 0; j < ref.size(); ++j)
+    for (std::size_t q = 0; q < ref[j].size(); ++q) {
+      worst = std::max(worst, std::abs(p[j][q] - ref[j][q]));
+      scale = std::max(scale, std::abs(ref[j][q]));
+    }
+  INFO("max difference " << worst << " Pa of max |P'| " << scale << " Pa; " << st.advances
+       << " advances, " << st.steps << " steps, " << st.linear_setups << " factorisations, "
+       << st.newton_iterations << " Newton iterations, " << st.newton_failures << " Newton failures");
+  CHECK(scale > 100);  // the pressure the source builds (measured: 622 Pa)
+  // Error: BDF at rtol 1e-3 keeps the global error within a few rtol of the peak (measured:
+  // 0.14 %; 0.30 % with CVODE's default refactorisation); 0.5 % leaves room for the compiler
+  // and the library version.
+  CHECK(worst < 5e-3 * scale);
+  // Work: the Newton matrix is refactorised only when gamma moves by more than 100 % (or every
+  // 20 steps): measured 0.23 factorisations per advance here. With CVODE's default (30 %) each
+  // interval's shortened last step cost about two (1.9 here, 1.8 in the paper run;
+  // docs/performance.md).
+  CHECK(st.linear_setups < st.advances / 3);
+}
+
 TEST_CASE("conservation: fluid leaving through the top equals the solid volume flux", "[fluid][physics]") {
   // Grains of a lattice all moving down at u over a resting wall: div u_s integrates to -u L d
   // (the discrete sum telescopes to the top face), so the drained pressure must push u L d of

@@ -92,6 +92,8 @@ class Dpp final : public GridFluid {
     s.set("fluid.cvode.jacobians", static_cast<long long>(st.jacobians));
     s.set("fluid.cvode.linear_setups", static_cast<long long>(st.linear_setups));
     s.set("fluid.cvode.error_test_failures", static_cast<long long>(st.failures));
+    s.set("fluid.cvode.newton_iterations", static_cast<long long>(st.newton_iterations));
+    s.set("fluid.cvode.newton_failures", static_cast<long long>(st.newton_failures));
   }
 
  protected:

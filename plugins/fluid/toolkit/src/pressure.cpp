@@ -272,6 +272,13 @@ void PressureDiffusion::make_cvode() {
   check(cv_->LS, "linear solver");
   check(CVodeSetLinearSolver(cv_->mem, cv_->LS, cv_->A) == CV_SUCCESS, "linear solver");
   check(CVodeSetJacFn(cv_->mem, &Cvode::jac) == CV_SUCCESS, "Jacobian");
+  // A new Newton matrix only when gamma = h l1 has changed by more than 100 % (CVODE's default:
+  // 30 %). Each coupling interval ends at a stop time, which shortens the last step and restores
+  // it in the next interval: with the default that refactorised K about twice per interval,
+  // the largest part of the fluid's cost (docs/performance.md). A stale gamma costs Newton
+  // iterations (a solve each, a tenth of a factorisation) and does not touch the error control.
+  check(CVodeSetDeltaGammaMaxLSetup(cv_->mem, 1.0) == CV_SUCCESS,
+        "gamma change before a new Newton matrix");
   fresh_ = false;
 }
 
@@ -325,22 +332,28 @@ void PressureDiffusion::advance(double t0, double t1) {
     started_ = true;
   }
   CVodeSetStopTime(cv_->mem, t1);
-  long nst0 = 0, nls0 = 0, netf0 = 0;
+  long nst0 = 0, nls0 = 0, netf0 = 0, nni0 = 0, nncf0 = 0;
   if (!restart) {
     CVodeGetNumSteps(cv_->mem, &nst0);
     CVodeGetNumLinSolvSetups(cv_->mem, &nls0);
     CVodeGetNumErrTestFails(cv_->mem, &netf0);
+    CVodeGetNumNonlinSolvIters(cv_->mem, &nni0);
+    CVodeGetNumNonlinSolvConvFails(cv_->mem, &nncf0);
   }
   sunrealtype t = t0;
   cv_->last_error.clear();
   const int flag = CVode(cv_->mem, t1, cv_->y, &t, CV_NORMAL);
-  long nst = 0, nls = 0, netf = 0;
+  long nst = 0, nls = 0, netf = 0, nni = 0, nncf = 0;
   CVodeGetNumSteps(cv_->mem, &nst);
   CVodeGetNumLinSolvSetups(cv_->mem, &nls);
   CVodeGetNumErrTestFails(cv_->mem, &netf);
+  CVodeGetNumNonlinSolvIters(cv_->mem, &nni);
+  CVodeGetNumNonlinSolvConvFails(cv_->mem, &nncf);
   stats_.steps += nst - nst0;
   stats_.linear_setups += nls - nls0;
   stats_.failures += netf - netf0;
+  stats_.newton_iterations += nni - nni0;
+  stats_.newton_failures += nncf - nncf0;
   ++stats_.advances;
   if (flag < 0) {
     // Name the cell where CVODE's weighted local error is largest.

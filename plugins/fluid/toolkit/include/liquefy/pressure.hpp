@@ -25,6 +25,7 @@ struct FvOperator {
 
 struct DiffusionStats {
   long steps = 0, rhs = 0, jacobians = 0, linear_setups = 0, failures = 0, advances = 0;
+  long newton_iterations = 0, newton_failures = 0;
 };
 
 // CVODE (BDF, variable order) with the analytic sparse (CSR) Jacobian; the Newton systems are
