@@ -158,5 +158,7 @@ expect_error "resolved.ini was changed after the checkpoint" "$cli" resume "$wor
 expect_error "compaction.csv: 0 bytes, the checkpoint expects" "$cli" resume "$work/csv"
 echo "# one more comment" >> "$work/packing.txt"
 expect_error "packing.txt changed after the checkpoint" "$cli" resume "$work/packing"
+rm "$work/packing.txt"
+expect_error "packing.txt: packing file not found" "$cli" resume "$work/packing"  # before any checkpoint check
 expect_error "checkpoint_interval" "$cli" check "$scenario" --set run.checkpoint_interval=1e-9
 echo "resume ok"

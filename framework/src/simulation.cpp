@@ -252,22 +252,14 @@ void check_meta(const Simulation::Impl& I, const CheckFigures& F, const fs::path
     throw Error(where + ": written by another build of liquefy (" + was +
                 ": their SHA-256 differ from this one's): resume with the build that wrote it");
   }
-  // each input file by its key, canonical name and content (a name is compared normalised: a
-  // checkpoint may predate the canonical names)
+  // each input file by its key, canonical name and content (both sides from input_digests: a
+  // checkpoint of another build was refused above)
   const auto now = input_digests(I);
-  auto split = [](const std::string& entry) {  // "[sec] key = path" -> ("[sec] key", normal path)
-    const auto eq = entry.find(" = ");
-    if (eq == std::string::npos) return std::make_pair(entry, std::string());
-    std::error_code ec;
-    fs::path p = fs::weakly_canonical(fs::path(entry.substr(eq + 3)), ec);
-    if (ec) p = fs::path(entry.substr(eq + 3)).lexically_normal();
-    return std::make_pair(entry.substr(0, eq), p.string());
-  };
   if (now.size() != inputs.size())
     throw Error(where + ": the checkpoint's run read " + std::to_string(inputs.size()) + " input files, this one " +
                 std::to_string(now.size()) + " (the scenario resolves differently now)");
   for (std::size_t k = 0; k < inputs.size(); ++k) {
-    if (split(now[k].first) != split(inputs[k].first))
+    if (now[k].first != inputs[k].first)
       throw Error(where + ": the checkpoint's run read " + inputs[k].first + ", this one " + now[k].first +
                   " (the scenario resolves differently now)");
     if (now[k].second != inputs[k].second)

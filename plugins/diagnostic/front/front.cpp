@@ -6,10 +6,11 @@
 //   ratio(y) = -dP'/dy / grad sigma0,   grad sigma0 = (1 - phi0)(rho_s - rho_f) g  (Eq. 6),
 // ~1 in the pressurised, compacting zone above the front and ~0 in the drained, compacted layer
 // below it. Front height (noise-robust): the total thickness of the rows below the initial
-// surface (or the level, if lower) whose window-mean ratio is below `threshold` (1/2) — a count, not a first crossing, so one noisy row moves it by
-// one row at most. Two independent estimates cross-check it, over the rows below the initial
-// surface: the thickness of the rows not settling (window-mean u_sy above -threshold u_sy0,
-// Eq. 22) and of the rows still shaken (u_sx amplitude sqrt(2) rms above threshold A omega).
+// surface (or the level, if lower) whose window-mean ratio is below `threshold` (1/2) — a
+// count, not a first crossing, so one noisy row moves it by one row at most. Two independent
+// estimates cross-check it, over the rows below the initial surface: the thickness of the rows
+// not settling (window-mean u_sy above -threshold u_sy0, Eq. 22) and of the rows still shaken
+// (u_sx amplitude sqrt(2) rms above threshold A omega).
 //
 // The first sweep: from the layer's pressurisation (the front first below fit_to of the depth)
 // until the front has drained every row (at the top for three windows running), or the run's
@@ -17,9 +18,11 @@
 // Gamma = 0.25 paper run), and that is not the front. Fit: y_front = y0 + u_front t (Eq. 26)
 // over the sweep's windows after its lowest point while the front lies within
 // (fit_from, fit_to) of the depth, up to the crossing (the front at fit_to for three windows
-// running: crossing_time_s); the compaction rate d<phi>/dt over the same span. summary.json: both beside Eqs. 21, 22, 25; per-row start and end of the pressurisation
-// episode (Fig. 9 arrows; start: window-mean P' first reaches threshold sigma0(y); end: the
-// ratio falls below threshold for the rest of the first sweep), beside the front model's end (y - y0) / u_front; and
+// running: crossing_time_s); the compaction rate d<phi>/dt over the same span. summary.json:
+// both beside Eqs. 21, 22, 25; per-row start and end of the pressurisation episode (Fig. 9
+// arrows; start: window-mean P' first reaches threshold sigma0(y); end: the ratio falls below
+// threshold for the rest of the first sweep), beside the front model's end (y - y0) / u_front;
+// and
 // measured P'(y) at `profile_times` beside Eq. 27 (P' = sigma0(y) above the front,
 // sigma0(y_front) below) for the fitted front and for Eq. 25's speed from the same y0 (with the
 // final layer average as phi_c: model_eq25; with phi_c_passed below: model_passed).
@@ -28,13 +31,13 @@
 // less one grid row (the row holding the front is still compacting). Taken at the last window
 // of the first sweep in which y_pass lies below the bulk's top H - 2 d (H the layer's height
 // then): at the end of a run whose front is still rising, just before the front reaches the
-// surface otherwise (so that compaction after the crossing is not counted). phi_c_passed is that slab's porosity then
-// (measure_layer's monolayer measure); phi0_passed is the porosity the same grains had at the
-// start: the initial slab [d, b0] holding the same solid volume (the grains below the front
-// only moved down), b0 solved on the initial grains. Both exclude the wall's row; the packing's
-// porosity varies with height, so phi0 is taken over the same grains, not the whole bulk
-// (phi0_bulk, [d, H0 - 2 d], is reported beside it). u_sy (Eq. 22) keeps the layer's phi0 and
-// kappa(phi0). measured.initial_rate_per_s: d<phi>/dt fitted over the windows in [0.5, 2.5] s,
+// surface otherwise (so that compaction after the crossing is not counted). phi_c_passed is
+// that slab's porosity then (measure_layer's monolayer measure); phi0_passed is the porosity
+// the same grains had at the start: the initial slab [d, b0] holding the same solid volume (the
+// grains below the front only moved down), b0 solved on the initial grains. Both exclude the
+// wall's row; the packing's porosity varies with height, so phi0 is taken over the same grains,
+// not the whole bulk (phi0_bulk, [d, H0 - 2 d], is reported beside it). u_sy (Eq. 22) keeps
+// the layer's phi0 and kappa(phi0). measured.initial_rate_per_s: d<phi>/dt fitted over the windows in [0.5, 2.5] s,
 // the same span in every run (the paper's initial, linear phase; compaction_rate_per_s spans
 // the front's sweep, which depends on the run's length).
 // front.csv: per window, its end t, its centre t_window, the three front heights, the mean ratio
@@ -86,27 +89,23 @@ Fit line_fit(const std::vector<double>& x, const std::vector<double>& y) {
   return f;
 }
 
-// Solid volume of every grain between the planes y = a and y = b [m^3].
-double slab_volume(const World& w, double a, double b) {
+// Solid volume of the grains (heights y, radii r) between the planes y = a and y = b [m^3].
+double slab_volume(const std::vector<double>& y, const std::vector<double>& r, double a, double b) {
   double v = 0;
-  for (std::size_t i = 0; i < w.size(); ++i) v += sphere_slab_volume(w.y[i], w.r[i], a, b);
+  for (std::size_t i = 0; i < y.size(); ++i) v += sphere_slab_volume(y[i], r[i], a, b);
   return v;
 }
 
 // The height b above a at which the grains (heights y, radii r) hold the solid volume v between
 // a and b: bisection on the monotone slab volume, to 1e-12 of the span; NaN when v exceeds it.
-double slab_top_for_volume(const std::vector<double>& y, const std::vector<double>& r, double a, double v) {
-  auto volume = [&](double b) {
-    double s = 0;
-    for (std::size_t i = 0; i < y.size(); ++i) s += sphere_slab_volume(y[i], r[i], a, b);
-    return s;
-  };
+double slab_top_for_volume(const std::vector<double>& y, const std::vector<double>& r, double a,
+                           double v) {
   double lo = a, hi = a;
   for (std::size_t i = 0; i < y.size(); ++i) hi = std::max(hi, y[i] + r[i]);
-  if (!(v > 0) || volume(hi) < v) return kNaN;
+  if (!(v > 0) || slab_volume(y, r, a, hi) < v) return kNaN;
   for (int it = 0; it < 200 && hi - lo > 1e-12 * (hi - a); ++it) {
     const double mid = 0.5 * (lo + hi);
-    (volume(mid) < v ? lo : hi) = mid;
+    (slab_volume(y, r, a, mid) < v ? lo : hi) = mid;
   }
   return 0.5 * (lo + hi);
 }
@@ -180,7 +179,7 @@ class Front final : public Diagnostic {
       y_pass = std::min(y_pass, samples_[k].y);
     y_pass -= dy_;
     passed_.push_back({avg_.t_mid(), y_pass,
-                       y_pass < lm.height - 2 * d_mean_ ? slab_volume(c.world, d_mean_, y_pass) : kNaN});
+                       y_pass < lm.height - 2 * d_mean_ ? slab_volume(c.world.y, c.world.r, d_mean_, y_pass) : kNaN});
     p_rows_.push_back(m.p);
     ratio_rows_.push_back(m.grad_ratio);
     y_rows_ = m.y;
