@@ -135,13 +135,12 @@ TEST_CASE("coupled stepping: the run's coupling interval and tolerance against a
   // 1 Pa (the dpp defaults). The source is a band of compaction that rises and pulses
   // (period 5 ms: De = t_d / T = 0.05, faster than the paper's shaking, so the transient
   // matters), plus, as the grains give it, noise from sample to sample (uniform, as large as
-  // the band); the permeability changes with it. The reference is the same stepping at
-  // rtol 1e-9, atol 1e-6 Pa.
+  // the band); the porosity and the permeability change with it. The reference is the same
+  // stepping at rtol 1e-9, atol 1e-6 Pa.
   const double H = 0.28, W = 0.8, dtc = 5.3e-6, T = 5e-3, S0 = 2e-3;
   const int n = 2000;  // two periods
   auto run = [&](double rtol, double atol, DiffusionStats* stats) {
     Column col(H, 0.02, W);
-    std::fill(col.phi.begin(), col.phi.end(), 0.44);
     PressureDiffusion s(col.grid, kBeta, kEta, rtol, atol, 100000);
     std::vector<double> S(col.grid.size());
     std::vector<std::vector<double>> out;
@@ -157,6 +156,7 @@ TEST_CASE("coupled stepping: the run's coupling interval and tolerance against a
           const double pulse = 1 + 0.5 * std::sin(2 * M_PI * t1 / T);
           S[q] = -S0 * band * pulse * (1 + 0.3 * std::cos(2 * M_PI * x / W)) + S0 * noise(rng);
           col.kappa[q] = kKappa * (1 + 0.2 * band * std::sin(2 * M_PI * t1 / T + y / H));
+          col.phi[q] = 0.44 - 0.01 * band * t1 / (n * dtc);  // compacting where the band is
         }
       s.set_coefficients(col.phi, col.kappa);
       s.set_source(S);
@@ -180,14 +180,16 @@ TEST_CASE("coupled stepping: the run's coupling interval and tolerance against a
        << st.newton_iterations << " Newton iterations, " << st.newton_failures << " Newton failures");
   CHECK(scale > 100);  // the pressure the source builds (measured: 622 Pa)
   // Error: BDF at rtol 1e-3 keeps the global error within a few rtol of the peak (measured:
-  // 0.14 %; 0.30 % with CVODE's default refactorisation); 0.5 % leaves room for the compiler
-  // and the library version.
+  // 0.31 %; 0.20 % with CVODE's default refactorisation, 0.3): 0.5 %, five rtol.
   CHECK(worst < 5e-3 * scale);
-  // Work: the Newton matrix is refactorised only when gamma moves by more than 100 % (or every
-  // 20 steps): measured 0.23 factorisations per advance here. With CVODE's default (30 %) each
-  // interval's shortened last step cost about two (1.9 here, 1.8 in the paper run;
-  // docs/performance.md).
+  // Work: the Newton matrix is refactorised when gamma has more than doubled (or every 20 steps,
+  // or after a failure): measured 0.24 factorisations per advance here, 1.10 Newton iterations
+  // per step. With CVODE's default each interval's shortened last step and its restoration cost
+  // 1.5 per advance here (1.84 in the paper run; docs/performance.md), 1.23 iterations per step.
   CHECK(st.linear_setups < st.advances / 3);
+  CHECK(st.linear_setups > 0);
+  CHECK(st.newton_iterations >= st.steps);  // at least one per step: the counters count
+  CHECK(st.newton_iterations < 2 * st.steps);
 }
 
 TEST_CASE("conservation: fluid leaving through the top equals the solid volume flux", "[fluid][physics]") {

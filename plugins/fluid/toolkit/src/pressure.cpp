@@ -77,7 +77,6 @@ struct SymmetricLdlt {
   bool analysed = false;
   bool in_place = false;  // K's pattern is A's: values written in place, not rebuilt
   std::vector<int> slot;  // A's k-th value (row-major) -> its index in K's value array
-  long factorizations = 0;
   Eigen::VectorXd rhs;
 
   static SymmetricLdlt* self(SUNLinearSolver S) { return static_cast<SymmetricLdlt*>(S->content); }
@@ -132,7 +131,6 @@ struct SymmetricLdlt {
       me->analysed = true;
     }
     me->ldlt.factorize(me->K);
-    ++me->factorizations;
     return me->ldlt.info() == Eigen::Success ? SUNLS_SUCCESS : SUNLS_LUFACT_FAIL;
   }
   static int solve(SUNLinearSolver S, SUNMatrix, N_Vector x, N_Vector b, sunrealtype) {
@@ -204,6 +202,9 @@ struct PressureDiffusion::Cvode {
                  N_Vector) {
     auto* self = static_cast<PressureDiffusion*>(ud);
     const FluidGrid& g = self->g_;
+    // J = D^-1 L with today's D = phi beta; CVODE keeps it for up to 51 steps, and the linear
+    // solver scales M = I - gamma J back by the same D (K = D - gamma L: symmetric)
+    self->jac_storage_ = self->storage_;
     sunindextype* rp = SUNSparseMatrix_IndexPointers(J);
     sunindextype* ci = SUNSparseMatrix_IndexValues(J);
     sunrealtype* v = SUNSparseMatrix_Data(J);
@@ -214,7 +215,7 @@ struct PressureDiffusion::Cvode {
       const int m = operator_row(g, self->op_, k, row);
       for (int q = 0; q < m; ++q) {
         ci[nz] = static_cast<sunindextype>(row[q].first);
-        v[nz] = row[q].second / self->storage_[k];
+        v[nz] = row[q].second / self->jac_storage_[k];
         ++nz;
       }
     }
@@ -268,16 +269,20 @@ void PressureDiffusion::make_cvode() {
   check(CVodeSetMaxNumSteps(cv_->mem, max_steps_) == CV_SUCCESS, "max steps");
   cv_->A = SUNSparseMatrix(n, n, 5 * n, CSR_MAT, cv_->ctx);
   check(cv_->A, "SUNSparseMatrix");
-  cv_->LS = SymmetricLdlt::create(cv_->ctx, &storage_);
+  jac_storage_ = storage_;
+  cv_->LS = SymmetricLdlt::create(cv_->ctx, &jac_storage_);
   check(cv_->LS, "linear solver");
   check(CVodeSetLinearSolver(cv_->mem, cv_->LS, cv_->A) == CV_SUCCESS, "linear solver");
   check(CVodeSetJacFn(cv_->mem, &Cvode::jac) == CV_SUCCESS, "Jacobian");
-  // A new Newton matrix only when gamma = h l1 has changed by more than 100 % (CVODE's default:
-  // 30 %). Each coupling interval ends at a stop time, which shortens the last step and restores
-  // it in the next interval: with the default that refactorised K about twice per interval,
-  // the largest part of the fluid's cost (docs/performance.md). A stale gamma costs Newton
-  // iterations (a solve each, a tenth of a factorisation) and does not touch the error control.
-  check(CVodeSetDeltaGammaMaxLSetup(cv_->mem, 1.0) == CV_SUCCESS,
+  // A new Newton matrix when gamma = h / l1 has grown to more than twice its value at the last
+  // factorisation (dgmax_lsetup = 1; CVODE's default, 0.3, also refactorises after a shrink by
+  // 30 %), besides CVODE's own triggers: the first step after a (re)initialisation, every 20
+  // steps, a failed Newton iteration or error test. Each coupling interval ends at a stop time,
+  // which shortens its last step, restored in the next interval: with the default that cost
+  // about two factorisations per interval, the largest part of the fluid's cost
+  // (docs/performance.md). A stale gamma changes the Newton iterates, not the error control.
+  constexpr double kGammaGrowthBeforeSetup = 1.0;
+  check(CVodeSetDeltaGammaMaxLSetup(cv_->mem, kGammaGrowthBeforeSetup) == CV_SUCCESS,
         "gamma change before a new Newton matrix");
   fresh_ = false;
 }

@@ -81,6 +81,9 @@ class PressureDiffusion {
   long max_steps_;
   bool fresh_ = false;  // make a new integrator at the next advance (after a checkpoint)
   std::vector<double> p_, source_, source_prev_, storage_;
+  // phi beta when CVODE last evaluated the Jacobian: the Newton matrix's row scaling (its
+  // factorisation and solves use this, not storage_, which changes at every coupling step)
+  std::vector<double> jac_storage_;
   SourceMode mode_;
   bool started_ = false;
   double t_from_ = 0, t_to_ = 0;  // the interval of the current source ramp
