@@ -2,7 +2,9 @@
 // The plugin ABI. Each plugin library exports two C symbols through Boost.DLL:
 //   int liquefy_plugin_abi();                          checked first, before anything else
 //   const liquefy::Manifest* liquefy_plugin_manifest(); name, role, description, options, factory
-// Bump kAbiVersion whenever Manifest, PluginContext or a role interface changes layout.
+// Bump kAbiVersion whenever Manifest, PluginContext, a role interface or a class of the installed
+// toolkits (the fluid toolkit's liquefy/*.hpp, which a plugin may hold or allocate) changes
+// layout. 9: PressureDiffusion and DiffusionStats grew.
 #include <boost/config.hpp>
 #include <memory>
 #include <string>
@@ -16,7 +18,7 @@ class logger;
 
 namespace liquefy {
 
-inline constexpr int kAbiVersion = 8;
+inline constexpr int kAbiVersion = 9;
 
 enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
 
