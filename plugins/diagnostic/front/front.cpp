@@ -178,8 +178,9 @@ class Front final : public Diagnostic {
     for (std::size_t k = samples_.size() >= 3 ? samples_.size() - 3 : 0; k < samples_.size(); ++k)
       y_pass = std::min(y_pass, samples_[k].y);
     y_pass -= dy_;
-    passed_.push_back({avg_.t_mid(), y_pass,
-                       y_pass < lm.height - 2 * d_mean_ ? slab_volume(c.world.y, c.world.r, d_mean_, y_pass) : kNaN});
+    const bool in_bulk = y_pass < lm.height - 2 * d_mean_;
+    passed_.push_back(
+        {avg_.t_mid(), y_pass, in_bulk ? slab_volume(c.world.y, c.world.r, d_mean_, y_pass) : kNaN});
     p_rows_.push_back(m.p);
     ratio_rows_.push_back(m.grad_ratio);
     y_rows_ = m.y;

@@ -337,28 +337,26 @@ void PressureDiffusion::advance(double t0, double t1) {
     started_ = true;
   }
   CVodeSetStopTime(cv_->mem, t1);
-  long nst0 = 0, nls0 = 0, netf0 = 0, nni0 = 0, nncf0 = 0;
-  if (!restart) {
-    CVodeGetNumSteps(cv_->mem, &nst0);
-    CVodeGetNumLinSolvSetups(cv_->mem, &nls0);
-    CVodeGetNumErrTestFails(cv_->mem, &netf0);
-    CVodeGetNumNonlinSolvIters(cv_->mem, &nni0);
-    CVodeGetNumNonlinSolvConvFails(cv_->mem, &nncf0);
-  }
+  // CVODE's counters since its (re)initialisation: steps, factorisations, error-test failures,
+  // Newton iterations, Newton failures
+  auto counters = [this] {
+    std::array<long, 5> c{};
+    CVodeGetNumSteps(cv_->mem, &c[0]);
+    CVodeGetNumLinSolvSetups(cv_->mem, &c[1]);
+    CVodeGetNumErrTestFails(cv_->mem, &c[2]);
+    CVodeGetNonlinSolvStats(cv_->mem, &c[3], &c[4]);
+    return c;
+  };
+  const std::array<long, 5> before = restart ? std::array<long, 5>{} : counters();
   sunrealtype t = t0;
   cv_->last_error.clear();
   const int flag = CVode(cv_->mem, t1, cv_->y, &t, CV_NORMAL);
-  long nst = 0, nls = 0, netf = 0, nni = 0, nncf = 0;
-  CVodeGetNumSteps(cv_->mem, &nst);
-  CVodeGetNumLinSolvSetups(cv_->mem, &nls);
-  CVodeGetNumErrTestFails(cv_->mem, &netf);
-  CVodeGetNumNonlinSolvIters(cv_->mem, &nni);
-  CVodeGetNumNonlinSolvConvFails(cv_->mem, &nncf);
-  stats_.steps += nst - nst0;
-  stats_.linear_setups += nls - nls0;
-  stats_.failures += netf - netf0;
-  stats_.newton_iterations += nni - nni0;
-  stats_.newton_failures += nncf - nncf0;
+  const std::array<long, 5> after = counters();
+  stats_.steps += after[0] - before[0];
+  stats_.linear_setups += after[1] - before[1];
+  stats_.failures += after[2] - before[2];
+  stats_.newton_iterations += after[3] - before[3];
+  stats_.newton_failures += after[4] - before[4];
   ++stats_.advances;
   if (flag < 0) {
     // Name the cell where CVODE's weighted local error is largest.
