@@ -11,7 +11,7 @@ cd "$src"
 "$cli" matrix scenarios/matrices/smoke.ini --out "$work" --progress 60 | tee "$work.log"
 grep -q "6/6 cells completed, 0 not; 15/15 expectations hold" "$work.log" || fail "smoke matrix summary"
 "$cli" matrix scenarios/matrices/smoke.ini --out "$work" --list | tee "$work.list"
-[[ $(grep -c " completed " "$work.list") == 6 ]] || fail "--list does not show 6 completed cells"
+[[ $(grep -c " completed  took " "$work.list") == 6 ]] || fail "--list does not show 6 completed cells with their wall times"
 "$cli" matrix scenarios/matrices/smoke.ini --out "$work" --gather > "$work.gather"
 grep -q "6/6 cells completed, 0 failed; 15/15 expectations hold" "$work.gather" || fail "--gather summary"
 if ! /usr/bin/python3 -c "import numpy, matplotlib" 2>/dev/null; then

@@ -257,6 +257,25 @@ TEST_CASE("grain <-> grid interpolation conserves solid volume and momentum", "[
   double Mb = 0;
   for (std::size_t i = 0; i < w.size(); ++i) Mb += sphere_volume(w.r[i]) * g.interpolate(g.usx(), w.x[i], w.y[i]);
   CHECK(Mb == Approx(Mx).epsilon(1e-12));
+  // The forces use the weights the deposit kept: -grad P' V / (1 - phi) with grad P' and phi
+  // interpolated at each grain, bit for bit as interpolate() gives them.
+  std::vector<double> gx(g.size()), gy(g.size());
+  for (std::size_t c = 0; c < g.size(); ++c) {
+    const double a = static_cast<double>(c);
+    gx[c] = std::sin(0.3 * a);
+    gy[c] = 1e3 * std::cos(0.7 * a);
+  }
+  g.apply_forces(w, gx, gy);
+  std::size_t same = 0;
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    const double f = sphere_volume(w.r[i]) / std::max(1.0 - g.interpolate(g.phi(), w.x[i], w.y[i]), 1e-3);
+    same += w.fx_ext[i] == -g.interpolate(gx, w.x[i], w.y[i]) * f &&
+            w.fy_ext[i] == -g.interpolate(gy, w.x[i], w.y[i]) * f;
+  }
+  CHECK(same == w.size());
+  // Another world than the one deposited is refused, not given stale weights.
+  w.add_grain(GrainKind::Free, 0.1, 0.1, 0.005, 2640);
+  CHECK_THROWS_WITH(g.apply_forces(w, gx, gy), Catch::Matchers::Contains("the last deposit saw 300"));
 }
 
 TEST_CASE("drained vs transient: agree at De << 1, diverge as De -> 1", "[fluid][physics]") {

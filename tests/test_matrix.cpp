@@ -349,6 +349,55 @@ TEST_CASE("cell identity: the hash follows values and input files, not the threa
   CHECK(hash({}) != h0);
 }
 
+TEST_CASE("wall-time estimates: scaled per stage and fluid model by the completed cells", "[matrix]") {
+  // Five main-stage cells with check's estimate 10 s each (and a pack cell): an hpp and a dpp
+  // cell completed in 20 s and 60 s, so the pending ones of each model take their own ratio, a
+  // drained cell (no completed cell of its model) the stage's, and the pack stage check's own.
+  Matrix m;
+  std::vector<CellResult> res;
+  auto cell = [&](const std::string& stage, const std::string& fluid, const std::string& status,
+                  double wall, double estimate) {
+    MatrixCell c;
+    c.stage = stage;
+    c.name = "c" + std::to_string(m.cells.size());
+    m.cells.push_back(c);
+    CellResult r;
+    r.status = status;
+    r.wall_s = wall;
+    r.estimate_s = estimate;
+    r.params["fluid.plugin"] = fluid;
+    res.push_back(r);
+  };
+  cell("main", "hpp", "completed", 20, 10);
+  cell("main", "dpp", "completed", 5, 10);  // resumed: its last process ran 5 s of the 60
+  res.back().figures["performance.init_wall_s"] = 1.0;
+  res.back().figures["performance.run_wall_s"] = 59.0;
+  cell("main", "hpp", "pending", 0, 10);
+  cell("main", "dpp", "pending", 0, 10);
+  cell("main", "drained", "pending", 0, 10);
+  cell("pack", "hpp", "pending", 0, 3);
+  cell("main", "dpp", "failed", 300, 10);  // a failed cell's wall calibrates nothing
+  WallEstimates w(m, res);
+  CHECK(w.origin() == "check's estimate, initialisation excluded");
+  CHECK(w.estimate(2) == 10.0);
+  for (std::size_t i = 0; i < m.cells.size(); ++i) w.add(i);
+  CHECK(w.calibrated_on() == 2);
+  CHECK(WallEstimates::measured(res[1]) == Approx(60.0));
+  CHECK(w.estimate(2) == Approx(20.0));
+  CHECK(w.estimate(3) == Approx(60.0));
+  CHECK(w.estimate(4) == Approx(40.0));  // (20 + 60) / (10 + 10) x 10
+  CHECK(w.estimate(5) == 3.0);
+  CHECK_THAT(w.origin(), Contains("2 completed cells, per stage and fluid model"));
+  // A stage whose cells had no estimate (inputs from an upstream stage): the mean wall.
+  res[5].status = "completed";
+  res[5].wall_s = 7;
+  res[5].estimate_s = 0;
+  cell("pack", "hpp", "pending", 0, 3);
+  WallEstimates w2(m, res);
+  for (std::size_t i = 0; i < m.cells.size(); ++i) w2.add(i);
+  CHECK(w2.estimate(7) == Approx(7.0));
+}
+
 TEST_CASE("build identity: the framework's libraries' bytes, not the commit label", "[matrix][checkpoint]") {
   // A matrix cell is up to date, and a checkpoint resumable, while the code that made it is the
   // same: the commit label lives in libliquefy-commit.so, which the identity leaves out, so a

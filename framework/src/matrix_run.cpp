@@ -960,6 +960,54 @@ struct Running {
 
 }  // namespace
 
+WallEstimates::WallEstimates(const Matrix& m, const std::vector<CellResult>& res) : m_(m), res_(res) {}
+
+double WallEstimates::measured(const CellResult& r) {
+  auto figure = [&](const char* k) {
+    auto it = r.figures.find(k);
+    const double* v = it == r.figures.end() ? nullptr : std::get_if<double>(&it->second);
+    return v ? *v : 0.0;
+  };
+  return std::max(r.wall_s, figure("performance.init_wall_s") + figure("performance.run_wall_s"));
+}
+
+std::string WallEstimates::kind(std::size_t i) const {
+  auto it = res_[i].params.find("fluid.plugin");
+  return m_.cells[i].stage + "/" + (it == res_[i].params.end() ? std::string() : to_string(it->second));
+}
+
+void WallEstimates::add(std::size_t i) {
+  const CellResult& r = res_[i];
+  const double w = measured(r);
+  if (r.status != "completed" || !(w > 0)) return;
+  for (Sum* s : {&by_kind_[kind(i)], &by_stage_[m_.cells[i].stage]}) {
+    s->measured += w;
+    s->estimated += r.estimate_s;
+    s->estimated_n += r.estimate_s > 0;
+    ++s->n;
+  }
+  ++n_;
+}
+
+double WallEstimates::estimate(std::size_t i) const {
+  const double e = res_[i].estimate_s;
+  for (const auto* sums : {&by_kind_, &by_stage_}) {
+    auto it = sums->find(sums == &by_kind_ ? kind(i) : m_.cells[i].stage);
+    if (it == sums->end()) continue;
+    const Sum& s = it->second;
+    // Scaled where every completed cell had an estimate, their mean wall where none could.
+    if (e > 0 && s.estimated_n == s.n && s.estimated > 0) return e * s.measured / s.estimated;
+    return s.measured / static_cast<double>(s.n);
+  }
+  return e;  // 0: unknown until its upstream stage ran
+}
+
+std::string WallEstimates::origin() const {
+  if (n_ == 0) return "check's estimate, initialisation excluded";
+  return "check's estimate scaled by the wall times of " + std::to_string(n_) +
+         " completed cells, per stage and fluid model";
+}
+
 int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRegistry& reg) {
   using Mode = MatrixRunOptions::Mode;
   Matrix m = load_matrix(file);
@@ -1018,13 +1066,25 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     Plan plan = validate(m, f, reg, threads, opt.mode == Mode::List);
     auto res = fs::exists(out) ? gather(m, f, plan, reg, threads) : plan.results;
     if (opt.mode == Mode::List) {
+      WallEstimates walls(m, res);
+      for (std::size_t i = 0; i < m.cells.size(); ++i) walls.add(i);
+      double left = 0;
+      for (std::size_t i = 0; i < m.cells.size(); ++i)
+        if (res[i].status != "completed") left += walls.estimate(i);
       std::cout << "matrix " << file.string() << (m.title.empty() ? "" : ": " + m.title) << "\n"
                 << "folder " << out.string() << "\n";
-      for (std::size_t i = 0; i < m.cells.size(); ++i)
+      if (left > 0)
+        std::cout << "cells not completed: estimated " << format_hms(left / jobs) << " at " << jobs
+                  << " at a time (" << walls.origin() << ")\n";
+      for (std::size_t i = 0; i < m.cells.size(); ++i) {
+        const double e = walls.estimate(i);
+        const std::string when = res[i].status == "completed"
+                                     ? "took " + format_hms(WallEstimates::measured(res[i]))
+                                     : (e > 0 ? "est. " + format_hms(e) : std::string());
         std::cout << "  " << std::left << std::setw(8) << m.cells[i].stage << " " << std::setw(40)
-                  << m.cells[i].name << " " << std::setw(10) << res[i].status << " "
-                  << (res[i].estimate_s > 0 ? "est. " + format_hms(res[i].estimate_s) : std::string())
+                  << m.cells[i].name << " " << std::setw(10) << res[i].status << " " << when
                   << (res[i].error.empty() ? "" : "  " + res[i].error) << "\n";
+      }
       return 0;
     }
     if (!fs::exists(out)) throw Error("matrix folder " + out.string() + " does not exist: nothing to gather");
@@ -1141,30 +1201,21 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     }
     todo.push_back(i);
   }
-  // Wall-time estimates: `check`'s (steps x grains at the calibrated rate, initialisation
-  // excluded) until cells finish; then, per stage, the measured wall of its finished cells
-  // (scaled by their estimates where both are known), so preparation stages and the fluid count.
-  std::map<std::string, std::pair<double, double>> stage_wall;  // stage -> (measured, estimated)
-  std::map<std::string, std::size_t> stage_done;
-  auto est_of = [&](std::size_t i) -> double {
-    const std::string& st = m.cells[i].stage;
-    if (stage_done[st] > 0) {
-      const auto [wm, we] = stage_wall[st];
-      if (we > 0 && res[i].estimate_s > 0) return res[i].estimate_s * wm / we;
-      return wm / static_cast<double>(stage_done[st]);
-    }
-    return res[i].estimate_s;  // 0: unknown until its upstream stage ran
-  };
+  // Wall-time estimates, calibrated on the cells completed before and as cells complete now.
+  WallEstimates walls(m, res);
+  for (std::size_t i = 0; i < m.cells.size(); ++i)
+    if (std::find(todo.begin(), todo.end(), i) == todo.end()) walls.add(i);
+  std::map<std::string, std::size_t> stage_done;  // cells of each stage completed by this runner
   double total_est = 0;
   std::size_t unknown = 0;
   for (std::size_t i : todo) {
-    total_est += est_of(i);
-    unknown += est_of(i) <= 0 && !m.cells[i].upstream.empty();
+    total_est += walls.estimate(i);
+    unknown += walls.estimate(i) <= 0 && !m.cells[i].upstream.empty();
   }
   std::cout << "matrix " << file.string() << (m.title.empty() ? "" : ": " + m.title) << "\n"
             << "  " << m.cells.size() << " cells, " << done_before << " done, " << todo.size()
             << " to run; " << jobs << " at a time, " << threads << " thread(s) each; estimated "
-            << format_hms(total_est / jobs) << " (check's estimate, initialisation excluded"
+            << format_hms(total_est / jobs) << " (" << walls.origin()
             << (unknown ? "; " + std::to_string(unknown) + " cells known only once their inputs exist" : "")
             << ")\n"
             << "  folder " << out.string() << std::endl;
@@ -1180,7 +1231,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     double left = 0;
     std::size_t unknown_left = 0;
     for (std::size_t i : todo) {
-      double e = est_of(i);
+      double e = walls.estimate(i);
       if (e <= 0 && !m.cells[i].upstream.empty()) ++unknown_left;
       for (const auto& r : running)
         if (r.cell == i) e = std::max(0.0, e - std::chrono::duration<double>(Clock::now() - r.start).count());
@@ -1314,15 +1365,14 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
         }
         ++finished_n;
         if (rec.status != "completed") ++failed_n;
-        if (rec.status == "completed") {
-          stage_wall[c.stage].first += rec.wall_s;
-          stage_wall[c.stage].second += res[i].estimate_s;
-          ++stage_done[c.stage];
-        }
         std::cout << "[" << done_before + finished_n << "/" << m.cells.size() << "] " << c.stage << "/"
                   << c.name << " " << rec.status << " in " << std::fixed << std::setprecision(1) << wall
                   << " s" << std::defaultfloat << (rec.error.empty() ? "" : ": " + rec.error) << std::endl;
         res[i] = gather_cell(m, f, plan, i, reg, threads);
+        if (res[i].status == "completed") {
+          walls.add(i);
+          ++stage_done[c.stage];
+        }
         changed = true;
         // The first completed cell of a stage shows the figures its cells produce: a name that
         // an expectation reads and this cell (matching its where) lacks is said now, not after

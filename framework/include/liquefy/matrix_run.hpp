@@ -59,6 +59,34 @@ struct CellResult {
   std::map<std::string, ExprValue> figures;  // summary.json scalars, flattened a.b.c
 };
 
+// Wall-time estimates of a matrix's cells (the runner's ETA, --list): `check`'s estimate (steps
+// x grains at its rate, initialisation excluded) scaled by what the completed cells of the same
+// stage and fluid model ([fluid] plugin) measured against their own estimates, so this machine's
+// speed and the fluid's cost count; failing those, by the stage's completed cells; failing
+// those, check's alone. A completed cell's wall is its process's (the record's) or, for a cell
+// resumed from checkpoints, its initialisation and its stepping over all its runs (the
+// summary's performance.init_wall_s + run_wall_s), whichever is longer.
+class WallEstimates {
+ public:
+  WallEstimates(const Matrix& m, const std::vector<CellResult>& results);  // both outlive it
+  void add(std::size_t cell);  // results[cell] completed: its wall calibrates the estimates
+  double estimate(std::size_t cell) const;  // seconds; 0: unknown
+  static double measured(const CellResult& r);
+  std::size_t calibrated_on() const { return n_; }
+  std::string origin() const;  // how the estimates were made, in words
+
+ private:
+  struct Sum {
+    double measured = 0, estimated = 0;
+    std::size_t n = 0, estimated_n = 0;
+  };
+  std::string kind(std::size_t cell) const;
+  const Matrix& m_;
+  const std::vector<CellResult>& res_;
+  std::map<std::string, Sum> by_kind_, by_stage_;
+  std::size_t n_ = 0;
+};
+
 struct ExpectationRow {
   std::string expectation, subject, value, expected;
   bool pass = false;

@@ -466,7 +466,15 @@ class Dem2d final : public SolidModel {
       const double rs = r[i] + r[j];
       const double d2 = dx * dx + dy * dy;
       if (d2 >= rs * rs) {
-        for (int h = 0; h < nh; ++h) hist[k * nh + h] = 0.0;
+        // (the laws' one or two values stored in place: as a loop GCC calls memset for each
+        // separated pair, measured 4 % of a paper-layer run)
+        double* __restrict hk = hist + k * static_cast<std::size_t>(nh);
+        switch (nh) {
+          case 0: break;
+          case 1: hk[0] = 0.0; break;
+          case 2: hk[0] = hk[1] = 0.0; break;
+          default: std::fill_n(hk, nh, 0.0);
+        }
         continue;
       }
       const double d = std::sqrt(d2);

@@ -124,10 +124,11 @@ void FluidGrid::deposit(const World& w) {
   std::fill(usx_.begin(), usx_.end(), 0.0);
   std::fill(usy_.begin(), usy_.end(), 0.0);
   std::fill(r2_.begin(), r2_.end(), 0.0);
+  stencils_.resize(w.size());
   for (std::size_t i = 0; i < w.size(); ++i) {
     if (w.y[i] > level_) continue;
     const double V = sphere_volume(w.r[i]) * (w.kind[i] == GrainKind::Wall ? 0.5 : 1.0);
-    const Stencil s = stencil(w.x[i], w.y[i]);
+    const Stencil& s = stencils_[i] = stencil(w.x[i], w.y[i]);
     for (int k = 0; k < 4; ++k) {
       const double wv = s.w[k] * V;
       vol_[s.c[k]] += wv;
@@ -186,11 +187,14 @@ void FluidGrid::gradient(const std::vector<double>& p, std::vector<double>& gx,
 
 void FluidGrid::apply_forces(World& w, const std::vector<double>& gx, const std::vector<double>& gy,
                              const std::vector<double>* base_fy) const {
+  if (stencils_.size() != w.size())
+    throw Error("fluid grid: apply_forces on " + std::to_string(w.size()) + " grains, the last deposit saw " +
+                std::to_string(stencils_.size()));
   for (std::size_t i = 0; i < w.size(); ++i) {
     w.fx_ext[i] = 0;
     w.fy_ext[i] = base_fy ? (*base_fy)[i] : 0.0;
     if (w.kind[i] != GrainKind::Free || w.y[i] > level_) continue;
-    const Stencil s = stencil(w.x[i], w.y[i]);
+    const Stencil& s = stencils_[i];
     double ax = 0, ay = 0, ph = 0;
     for (int k = 0; k < 4; ++k) {
       ax += s.w[k] * gx[s.c[k]];

@@ -58,7 +58,8 @@ class FluidGrid {
   double yc(std::size_t iy) const { return (static_cast<double>(iy) + 0.5) * dy_; }
 
   // Grain fields onto the grid: phi, u_s (x, y) and mean r^2 per cell; grains above the level
-  // are ignored. porosity_cap bounds phi from above (sparse cells near the surface).
+  // are ignored. porosity_cap bounds phi from above (sparse cells near the surface). Keeps each
+  // grain's weights for apply_forces().
   void deposit(const World& w);
   const std::vector<double>& phi() const { return phi_; }
   const std::vector<double>& usx() const { return usx_; }
@@ -76,7 +77,9 @@ class FluidGrid {
   // bottom): central differences inside, one-sided to the boundary values at the edges.
   void gradient(const std::vector<double>& p, std::vector<double>& gx, std::vector<double>& gy) const;
   // Forces -grad P' V / (1 - phi) on the free grains below the level, written to fx_ext/fy_ext
-  // (added to `base_fy`, e.g. buoyancy, when given).
+  // (added to `base_fy`, e.g. buoyancy, when given). The grains must stand where the last
+  // deposit() saw them: their weights are the ones it computed (a coupling step deposits, solves
+  // and applies at one instant).
   void apply_forces(World& w, const std::vector<double>& gx, const std::vector<double>& gy,
                     const std::vector<double>* base_fy = nullptr) const;
 
@@ -100,6 +103,7 @@ class FluidGrid {
   std::size_t nx_ = 0, ny_ = 0;
   double width_ = 0, level_ = 0, dx_ = 0, dy_ = 0, d_mean_ = 0;
   std::vector<double> phi_, usx_, usy_, r2_, vol_;
+  std::vector<Stencil> stencils_;  // per grain, from the last deposit() (not saved: it redoes them)
 
   // Checkpoints: the geometry and the fields of the last deposit() (diagnostics read them
   // between coupling steps).
