@@ -65,6 +65,27 @@ TEST_CASE("sinusoid: Gamma gives omega = sqrt(Gamma g / A), walls follow A sin(o
   CHECK(w.x[wall] == Approx(0.3 + 4.31e-4 * std::sin(info.omega * t)));
   CHECK(w.vx[wall] == Approx(4.31e-4 * info.omega * std::cos(info.omega * t)));
   CHECK(w.x[grain] == 0.3);  // free grains untouched
+  // The solid reorders the grains at list rebuilds (and a run may add some): the walls followed
+  // are still the wall grains, wherever they went.
+  for (int k = 0; k < 6; ++k) {
+    w.add_grain(GrainKind::Wall, 0.1 * k, 0.0, 0.005, 2640);
+    w.add_grain(GrainKind::Free, 0.1 * k, 0.02, 0.005, 2640);
+  }
+  d->apply(w, t);  // (14 grains now: found again)
+  const std::vector<std::uint32_t> perm = {13, 2, 0, 7, 1, 12, 4, 9, 3, 11, 5, 8, 10, 6};
+  const double X = 4.31e-4 * std::sin(info.omega * 2 * t);
+  for (const auto& order : {perm, std::vector<std::uint32_t>{1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12}}) {
+    w.permute(order);
+    for (std::size_t i = 0; i < w.size(); ++i) w.x[i] = w.x_ref[i] - 1.0;  // marks what apply moves
+    d->apply(w, 2 * t);
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      INFO("grain " << w.id[i]);
+      if (w.kind[i] == GrainKind::Wall)
+        CHECK(w.x[i] == Approx(w.x_ref[i] + X));
+      else
+        CHECK(w.x[i] == w.x_ref[i] - 1.0);
+    }
+  }
   auto f = make<Driver>("sinusoid", {{"amplitude", "4.31e-4"}, {"frequency", "12"}});
   CHECK(f->info().gamma == Approx(4.31e-4 * std::pow(2 * M_PI * 12, 2) / 9.81));
 }

@@ -5,6 +5,8 @@
 // Parameters: amplitude [m], frequency [Hz] or gamma [1] (with [run] gravity as g), start [s],
 // duration [s].
 #include <cmath>
+#include <cstdint>
+#include <vector>
 
 #include "liquefy/error.hpp"
 #include "liquefy/options.hpp"
@@ -49,20 +51,42 @@ class Sinusoid final : public Driver {
       else V = A_ * omega_ * std::cos(omega_ * s);
       X = A_ * std::sin(omega_ * s);
     }
-    const std::size_t n = w.size();
-    for (std::size_t i = 0; i < n; ++i)
-      if (w.kind[i] == GrainKind::Wall) {
-        w.x[i] = w.x_ref[i] + X;
-        w.vx[i] = V;
-        w.y[i] = w.y_ref[i];
-        w.vy[i] = 0;
-      }
+    if (!walls_current(w)) find_walls(w);
+    for (std::uint32_t i : walls_) {
+      w.x[i] = w.x_ref[i] + X;
+      w.vx[i] = V;
+      w.y[i] = w.y_ref[i];
+      w.vy[i] = 0;
+    }
   }
 
   DriveInfo info() const override { return {A_, omega_, gamma_, start_}; }
 
  private:
+  // The wall grains' indices, found once and again whenever the solid reorders the grains (at
+  // list rebuilds): a pass over the few walls' ids every step instead of over every grain.
+  // The indices still name the walls while each holds the id it had and no grain was added.
+  bool walls_current(const World& w) const {
+    if (w.size() != size_) return false;
+    for (std::size_t k = 0; k < walls_.size(); ++k)
+      if (w.id[walls_[k]] != ids_[k]) return false;
+    return true;
+  }
+  void find_walls(const World& w) {
+    walls_.clear();
+    ids_.clear();
+    for (std::size_t i = 0; i < w.size(); ++i)
+      if (w.kind[i] == GrainKind::Wall) {
+        walls_.push_back(static_cast<std::uint32_t>(i));
+        ids_.push_back(w.id[i]);
+      }
+    size_ = w.size();
+  }
+
   double A_, start_, duration_, omega_ = 0, gamma_ = 0;
+  std::vector<std::uint32_t> walls_;
+  std::vector<std::int64_t> ids_;
+  std::size_t size_ = static_cast<std::size_t>(-1);
 };
 
 void declare(OptionSet& o) {
