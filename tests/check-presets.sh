@@ -24,4 +24,10 @@ for p in scenarios/presets/*.ini; do
   n=$((n + 1))
 done
 [[ $n -ge 1 ]] || { echo "no presets found"; exit 1; }
+# On the paper scenarios' own packing (denser, less permeable) `faster` couples past the grains'
+# Darcy relaxation time: check refuses it, as docs/speed-accuracy.md says.
+if out=$("$cli" check scenarios/paper-dpp-gamma0.25.ini --set run.preset=scenarios/presets/paper-dpp-faster.ini 2>&1); then
+  echo "$out"; echo "paper-dpp-faster.ini must be refused on the default packing"; exit 1
+fi
+grep -q "exceeds the grains' Darcy relaxation time" <<<"$out" || { echo "$out"; echo "faster refused for another reason"; exit 1; }
 echo "$n presets ok"

@@ -273,9 +273,12 @@ TEST_CASE("grain <-> grid interpolation conserves solid volume and momentum", "[
             w.fy_ext[i] == -g.interpolate(gy, w.x[i], w.y[i]) * f;
   }
   CHECK(same == w.size());
-  // Another world than the one deposited is refused, not given stale weights.
+  // A world stepped or grown since the deposit is refused, not given stale weights.
+  ++w.step;
+  CHECK_THROWS_WITH(g.apply_forces(w, gx, gy), Catch::Matchers::Contains("the last deposit saw 300 at step 0"));
+  g.deposit(w);
   w.add_grain(GrainKind::Free, 0.1, 0.1, 0.005, 2640);
-  CHECK_THROWS_WITH(g.apply_forces(w, gx, gy), Catch::Matchers::Contains("the last deposit saw 300"));
+  CHECK_THROWS_WITH(g.apply_forces(w, gx, gy), Catch::Matchers::Contains("forces on 301 grains"));
 }
 
 TEST_CASE("drained vs transient: agree at De << 1, diverge as De -> 1", "[fluid][physics]") {

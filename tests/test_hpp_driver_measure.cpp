@@ -72,6 +72,9 @@ TEST_CASE("sinusoid: Gamma gives omega = sqrt(Gamma g / A), walls follow A sin(o
     w.add_grain(GrainKind::Free, 0.1 * k, 0.02, 0.005, 2640);
   }
   d->apply(w, t);  // (14 grains now: found again)
+  for (std::size_t i = 0; i < w.size(); ++i)
+    CHECK(w.x[i] == (w.kind[i] == GrainKind::Wall ? Approx(w.x_ref[i] + 4.31e-4 * std::sin(info.omega * t))
+                                                  : Approx(w.x_ref[i])));
   const std::vector<std::uint32_t> perm = {13, 2, 0, 7, 1, 12, 4, 9, 3, 11, 5, 8, 10, 6};
   const double X = 4.31e-4 * std::sin(info.omega * 2 * t);
   for (const auto& order : {perm, std::vector<std::uint32_t>{1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12}}) {

@@ -388,14 +388,19 @@ TEST_CASE("wall-time estimates: scaled per stage and fluid model by the complete
   CHECK(w.estimate(4) == Approx(40.0));  // (20 + 60) / (10 + 10) x 10
   CHECK(w.estimate(5) == 3.0);
   CHECK_THAT(w.origin(), Contains("2 completed cells, per stage and fluid model"));
-  // A stage whose cells had no estimate (inputs from an upstream stage): the mean wall.
+  // A stage whose cells had no estimate (inputs from an upstream stage): the mean wall, for
+  // cells without an estimate; one with an estimate is scaled by the cells that had one.
   res[5].status = "completed";
   res[5].wall_s = 7;
   res[5].estimate_s = 0;
-  cell("pack", "hpp", "pending", 0, 3);
+  cell("pack", "hpp", "pending", 0, 0);
+  cell("pack", "hpp", "completed", 12, 4);
+  cell("pack", "hpp", "pending", 0, 2);
   WallEstimates w2(m, res);
   for (std::size_t i = 0; i < m.cells.size(); ++i) w2.add(i);
-  CHECK(w2.estimate(7) == Approx(7.0));
+  CHECK(w2.estimate(7) == Approx((7.0 + 12.0) / 2));  // no estimate: the mean of both
+  CHECK(w2.estimate(9) == Approx(6.0));               // 2 x 12 / 4, not the mean
+  CHECK(w2.calibrated_on() == 4);
 }
 
 TEST_CASE("build identity: the framework's libraries' bytes, not the commit label", "[matrix][checkpoint]") {

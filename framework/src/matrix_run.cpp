@@ -971,6 +971,11 @@ double WallEstimates::measured(const CellResult& r) {
   return std::max(r.wall_s, figure("performance.init_wall_s") + figure("performance.run_wall_s"));
 }
 
+const WallEstimates::Sum* WallEstimates::find(const std::map<std::string, Sum>& sums, const std::string& k) {
+  auto it = sums.find(k);
+  return it == sums.end() ? nullptr : &it->second;
+}
+
 std::string WallEstimates::kind(std::size_t i) const {
   auto it = res_[i].params.find("fluid.plugin");
   return m_.cells[i].stage + "/" + (it == res_[i].params.end() ? std::string() : to_string(it->second));
@@ -982,29 +987,31 @@ void WallEstimates::add(std::size_t i) {
   if (r.status != "completed" || !(w > 0)) return;
   for (Sum* s : {&by_kind_[kind(i)], &by_stage_[m_.cells[i].stage]}) {
     s->measured += w;
-    s->estimated += r.estimate_s;
-    s->estimated_n += r.estimate_s > 0;
     ++s->n;
+    if (r.estimate_s > 0) {
+      s->measured_estimated += w;
+      s->estimated += r.estimate_s;
+    }
   }
   ++n_;
 }
 
 double WallEstimates::estimate(std::size_t i) const {
   const double e = res_[i].estimate_s;
-  for (const auto* sums : {&by_kind_, &by_stage_}) {
-    auto it = sums->find(sums == &by_kind_ ? kind(i) : m_.cells[i].stage);
-    if (it == sums->end()) continue;
-    const Sum& s = it->second;
-    // Scaled where every completed cell had an estimate, their mean wall where none could.
-    if (e > 0 && s.estimated_n == s.n && s.estimated > 0) return e * s.measured / s.estimated;
-    return s.measured / static_cast<double>(s.n);
-  }
+  const Sum* kind_sum = find(by_kind_, kind(i));
+  const Sum* stage_sum = find(by_stage_, m_.cells[i].stage);
+  // Scaled by the completed cells that had an estimate; else the completed cells' mean wall.
+  if (e > 0)
+    for (const Sum* s : {kind_sum, stage_sum})
+      if (s && s->estimated > 0) return e * s->measured_estimated / s->estimated;
+  for (const Sum* s : {kind_sum, stage_sum})
+    if (s) return s->measured / static_cast<double>(s->n);
   return e;  // 0: unknown until its upstream stage ran
 }
 
 std::string WallEstimates::origin() const {
   if (n_ == 0) return "check's estimate, initialisation excluded";
-  return "check's estimate scaled by the wall times of " + std::to_string(n_) +
+  return "calibrated on the wall times of " + std::to_string(n_) +
          " completed cells, per stage and fluid model";
 }
 
@@ -1070,11 +1077,11 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
       for (std::size_t i = 0; i < m.cells.size(); ++i) walls.add(i);
       double left = 0;
       for (std::size_t i = 0; i < m.cells.size(); ++i)
-        if (res[i].status != "completed") left += walls.estimate(i);
+        if (res[i].status == "pending" || res[i].status == "running") left += walls.estimate(i);
       std::cout << "matrix " << file.string() << (m.title.empty() ? "" : ": " + m.title) << "\n"
                 << "folder " << out.string() << "\n";
       if (left > 0)
-        std::cout << "cells not completed: estimated " << format_hms(left / jobs) << " at " << jobs
+        std::cout << "cells to run: estimated " << format_hms(left / jobs) << " at " << jobs
                   << " at a time (" << walls.origin() << ")\n";
       for (std::size_t i = 0; i < m.cells.size(); ++i) {
         const double e = walls.estimate(i);
@@ -1279,6 +1286,8 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
         plan.hashes[i] = prepare(m, c, out, reg, threads).hash;
         if (finished(read_record(f.state(c)), plan.hashes[i], opt.retry_failed)) {
           ++done_before;
+          res[i] = gather_cell(m, f, plan, i, reg, threads);
+          walls.add(i);
           todo.erase(todo.begin() + static_cast<long>(k));
           --k;
           continue;
@@ -1360,8 +1369,9 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
           fs::create_directories(m.cell_dir(c, out), ec);
           write_record(f.state(c), c, rec);
         } else if (WIFEXITED(st) && WEXITSTATUS(st) != 0 && rec.status == "completed") {
-          rec.status = "failed";
+          rec.status = "failed";  // (recorded: a rerun must not take it for done)
           rec.error = "exit code " + std::to_string(WEXITSTATUS(st)) + ": " + last_error_line(f.log(c));
+          write_record(f.state(c), c, rec);
         }
         ++finished_n;
         if (rec.status != "completed") ++failed_n;
@@ -1369,7 +1379,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
                   << c.name << " " << rec.status << " in " << std::fixed << std::setprecision(1) << wall
                   << " s" << std::defaultfloat << (rec.error.empty() ? "" : ": " + rec.error) << std::endl;
         res[i] = gather_cell(m, f, plan, i, reg, threads);
-        if (res[i].status == "completed") {
+        if (rec.status == "completed") {
           walls.add(i);
           ++stage_done[c.stage];
         }

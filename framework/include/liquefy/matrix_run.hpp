@@ -63,9 +63,11 @@ struct CellResult {
 // x grains at its rate, initialisation excluded) scaled by what the completed cells of the same
 // stage and fluid model ([fluid] plugin) measured against their own estimates, so this machine's
 // speed and the fluid's cost count; failing those, by the stage's completed cells; failing
-// those, check's alone. A completed cell's wall is its process's (the record's) or, for a cell
+// those, check's alone. A cell without an estimate (its inputs did not exist yet) takes the mean
+// wall of those cells. A completed cell's wall is its process's (the record's) or, for a cell
 // resumed from checkpoints, its initialisation and its stepping over all its runs (the
-// summary's performance.init_wall_s + run_wall_s), whichever is longer.
+// summary's performance.init_wall_s + run_wall_s), whichever is longer. Only cells completed
+// with the current inputs and build count (a rebuild that changes code reruns them).
 class WallEstimates {
  public:
   WallEstimates(const Matrix& m, const std::vector<CellResult>& results);  // both outlive it
@@ -77,9 +79,11 @@ class WallEstimates {
 
  private:
   struct Sum {
-    double measured = 0, estimated = 0;
-    std::size_t n = 0, estimated_n = 0;
+    double measured = 0;                            // all completed cells' walls
+    double measured_estimated = 0, estimated = 0;   // those of the cells with an estimate
+    std::size_t n = 0;
   };
+  static const Sum* find(const std::map<std::string, Sum>& sums, const std::string& key);
   std::string kind(std::size_t cell) const;
   const Matrix& m_;
   const std::vector<CellResult>& res_;

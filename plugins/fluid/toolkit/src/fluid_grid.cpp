@@ -125,6 +125,7 @@ void FluidGrid::deposit(const World& w) {
   std::fill(usy_.begin(), usy_.end(), 0.0);
   std::fill(r2_.begin(), r2_.end(), 0.0);
   stencils_.resize(w.size());
+  stencil_step_ = w.step;
   for (std::size_t i = 0; i < w.size(); ++i) {
     if (w.y[i] > level_) continue;
     const double V = sphere_volume(w.r[i]) * (w.kind[i] == GrainKind::Wall ? 0.5 : 1.0);
@@ -187,9 +188,10 @@ void FluidGrid::gradient(const std::vector<double>& p, std::vector<double>& gx,
 
 void FluidGrid::apply_forces(World& w, const std::vector<double>& gx, const std::vector<double>& gy,
                              const std::vector<double>* base_fy) const {
-  if (stencils_.size() != w.size())
-    throw Error("fluid grid: apply_forces on " + std::to_string(w.size()) + " grains, the last deposit saw " +
-                std::to_string(stencils_.size()));
+  if (stencils_.size() != w.size() || stencil_step_ != w.step)
+    throw Error("internal: fluid grid: forces on " + std::to_string(w.size()) + " grains at step " +
+                std::to_string(w.step) + ", but the last deposit saw " + std::to_string(stencils_.size()) +
+                " at step " + std::to_string(stencil_step_) + " (deposit before applying the forces)");
   for (std::size_t i = 0; i < w.size(); ++i) {
     w.fx_ext[i] = 0;
     w.fy_ext[i] = base_fy ? (*base_fy)[i] : 0.0;

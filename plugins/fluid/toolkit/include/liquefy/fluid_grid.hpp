@@ -79,7 +79,7 @@ class FluidGrid {
   // Forces -grad P' V / (1 - phi) on the free grains below the level, written to fx_ext/fy_ext
   // (added to `base_fy`, e.g. buoyancy, when given). The grains must stand where the last
   // deposit() saw them: their weights are the ones it computed (a coupling step deposits, solves
-  // and applies at one instant).
+  // and applies at one instant); another grain count or step is refused.
   void apply_forces(World& w, const std::vector<double>& gx, const std::vector<double>& gy,
                     const std::vector<double>* base_fy = nullptr) const;
 
@@ -104,6 +104,7 @@ class FluidGrid {
   double width_ = 0, level_ = 0, dx_ = 0, dy_ = 0, d_mean_ = 0;
   std::vector<double> phi_, usx_, usy_, r2_, vol_;
   std::vector<Stencil> stencils_;  // per grain, from the last deposit() (not saved: it redoes them)
+  std::int64_t stencil_step_ = -1;  // the world's step at that deposit
 
   // Checkpoints: the geometry and the fields of the last deposit() (diagnostics read them
   // between coupling steps).
