@@ -4,7 +4,7 @@
 //   const liquefy::Manifest* liquefy_plugin_manifest(); name, role, description, options, factory
 // Bump kAbiVersion whenever Manifest, PluginContext, a role interface or a class of the installed
 // toolkits (the fluid toolkit's liquefy/*.hpp, which a plugin may hold or allocate) changes
-// layout. 9: PressureDiffusion and DiffusionStats grew.
+// layout. 9: PressureDiffusion and DiffusionStats grew. 10: FluidGrid keeps the deposit's weights.
 #include <boost/config.hpp>
 #include <memory>
 #include <string>
@@ -18,7 +18,7 @@ class logger;
 
 namespace liquefy {
 
-inline constexpr int kAbiVersion = 9;
+inline constexpr int kAbiVersion = 10;
 
 enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
 
