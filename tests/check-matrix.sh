@@ -6,7 +6,8 @@
 #  - a second runner on the same folder, and another matrix file's runner, are refused;
 #  - a changed input reruns only the cells it affects;
 #  - a cell is reproduced byte for byte from its own resolved.ini;
-#  - --gather rebuilds matrix.csv and evaluates expectations (a failing one exits 1).
+#  - --gather rebuilds matrix.csv and evaluates expectations (a failing one exits 1);
+#  - --only runs the cells it matches and leaves the others; a pattern matching none is refused.
 # usage: check-matrix.sh LIQUEFY_CLI SOURCE_DIR TEST_PLUGIN_DIR WORK_DIR
 set -euo pipefail
 cli=$1 src=$2 plugdir=$3 work=$4
@@ -200,10 +201,11 @@ grep -q "3/3 cells completed" "$work/stages2.log" || fail "stages rerun incomple
 cmp "$work/long/main/gamma0.2/compaction.csv" "$work/again/compaction.csv" || fail "resolved.ini does not reproduce the cell"
 
 # ---- gather: rebuilt results, expectations evaluated, exit 1 for the failing one
-rm "$work/long/matrix.csv"
+rm "$work/long/matrix.csv" "$work/long/expectations.csv"
 if "$cli" matrix "$work/long.ini" --out "$work/long" --gather > "$work/gather.log" 2>&1; then fail "gather passed a failing expectation"; fi
 grep -q "5/5 cells completed, 0 failed; 5/10 expectations hold" "$work/gather.log" || { cat "$work/gather.log"; fail "gather summary"; }
 [[ -s "$work/long/matrix.csv" ]] || fail "gather wrote no matrix.csv"
+[[ $(grep -c ',FAIL,' "$work/long/expectations.csv") == 5 ]] || { cat "$work/long/expectations.csv"; fail "gather wrote no expectations.csv with the 5 failing rows"; }
 # ---- plain runs: a second run into the folder of a running one is refused, even with --force
 "$cli" run "$src/tests/data/small-layer.ini" --set run.duration=0.5 --out "$work/busy" --quiet > /dev/null 2>&1 &
 bpid=$!
@@ -231,4 +233,26 @@ INI
 "$cli" matrix "$work/typo.ini" --out "$work/typo" -j 1 > "$work/typo.log" 2>&1 || true
 head -5 "$work/typo.log" | grep -q "warning: .*'compaction.phi_fnal' is not in the summary of main/g0.1 (closest: compaction.phi_final)" ||
   { cat "$work/typo.log"; fail "no early warning for a figure no cell writes"; }
+
+# ---- --only: a part of the matrix runs (a session's share of a long study), the rest is left
+cat > "$work/only.ini" <<INI
+[matrix]
+scenario = $src/tests/data/small-layer.ini
+run.duration = 0.001
+
+[axis.g]
+driver.gamma = 0.1, 0.2, 0.3
+INI
+"$cli" matrix "$work/only.ini" --out "$work/only" --only 'g0.[13]' > "$work/only.log" 2>&1 ||
+  { cat "$work/only.log"; fail "--only: the selected cells did not complete (or the exit code counts the others)"; }
+grep -q "3 cells, 0 done, 2 to run, 1 left out by --only" "$work/only.log" || { cat "$work/only.log"; fail "--only plan"; }
+grep -q -- "--only: 2/2 selected cells completed" "$work/only.log" || { cat "$work/only.log"; fail "--only summary"; }
+[[ $(status_of "$work/only" g0.1) == completed && $(status_of "$work/only" g0.3) == completed ]] || fail "--only: selected cells"
+[[ $(status_of "$work/only" g0.2) == pending ]] || fail "--only ran a cell it left out"
+"$cli" matrix "$work/only.ini" --out "$work/only" --only main/g0.2 --list > "$work/only-list.log" 2>&1
+grep -q "g0.1 .*completed.*(not in --only)" "$work/only-list.log" || { cat "$work/only-list.log"; fail "--list --only"; }
+if "$cli" matrix "$work/only.ini" --out "$work/only" --only 'g0.9*' > "$work/only-bad.log" 2>&1; then fail "--only matching no cell accepted"; fi
+grep -q -- "--only g0.9\* matches no cell" "$work/only-bad.log" || { cat "$work/only-bad.log"; fail "--only error names no pattern"; }
+"$cli" matrix "$work/only.ini" --out "$work/only" > "$work/only2.log" 2>&1 || { cat "$work/only2.log"; fail "the rest of the matrix"; }
+grep -q "3 cells, 2 done, 1 to run" "$work/only2.log" || { cat "$work/only2.log"; fail "the cells --only ran are not done"; }
 echo "matrix CLI checks passed"

@@ -106,6 +106,53 @@ PYEOF
 "$src/tools/export-matrix" "$work/m-rerun" "$work/ex-rerun" > "$work/export.log" 2>&1
 grep -q "exported 7/8 completed cells" "$work/export.log" || { cat "$work/export.log"; exit 1; }
 [[ ! -e "$work/ex-rerun/main/$(basename "$rerun")" ]] || { echo "a cell being run again was exported"; exit 1; }
+# --merge: a matrix run in parts. m-part ran only the hpp cells (the drained cells' folders are
+# gone, as on a fresh machine); merged into a copy of the full export, all 8 cells stay, the
+# drained ones as the earlier export had them; without --merge they are removed
+cp -r "$work/m" "$work/m-part"
+rm -rf "$work/m-part/main/"*modedrained*
+"$cli" matrix "$work/tiny.ini" --out "$work/m-part" --gather > "$work/gather.log" 2>&1 || true
+grep -q "4/8 cells completed" "$work/gather.log" || { cat "$work/gather.log"; exit 1; }
+cp -r "$work/ex" "$work/ex-plain" && cp -r "$work/ex" "$work/ex-merge"
+"$src/tools/export-matrix" "$work/m-part" "$work/ex-plain" --interval 0.0005 > "$work/export.log"
+grep -q "exported 4/8 completed cells.*removed 4" "$work/export.log" || { cat "$work/export.log"; exit 1; }
+"$src/tools/export-matrix" "$work/m-part" "$work/ex-merge" --interval 0.0005 --merge > "$work/export.log"
+grep -q "exported 8/8 completed cells.*4 kept" "$work/export.log" || { cat "$work/export.log"; exit 1; }
+/usr/bin/python3 - "$work/ex" "$work/ex-merge" "$work/m-part" <<'PYEOF'
+import csv, json, os, sys
+full, merged, part = sys.argv[1:]
+mj = json.load(open(os.path.join(merged, "matrix.json")))
+assert [c["status"] for c in mj["cells"]] == ["completed"] * 8, [c["status"] for c in mj["cells"]]
+rows = {r["cell"]: r for r in csv.DictReader(open(os.path.join(merged, "matrix.csv")))}
+old = {r["cell"]: r for r in csv.DictReader(open(os.path.join(full, "matrix.csv")))}
+new = {r["cell"]: r for r in csv.DictReader(open(os.path.join(part, "matrix.csv")))}
+assert len(rows) == 8 and all(r["status"] == "completed" for r in rows.values()), rows.keys()
+for c in mj["cells"]:
+    n = c["cell"]
+    src = old if "modedrained" in n else new  # kept rows from the earlier export, the rest from RUN_DIR
+    assert all(rows[n][k] == v for k, v in src[n].items()), f"{n}: matrix.csv row not the expected one"
+    for f in ("summary.json", "compaction.csv"):
+        assert open(os.path.join(merged, c["dir"], f)).read() == open(os.path.join(full, c["dir"], f)).read(), f"{n}/{f}"
+marker = json.load(open(os.path.join(merged, "export.json")))
+assert marker["merged"] and len(marker["cells"]) == 8
+assert all(e["commit"] for e in marker["cells"]), "a cell without its commit"
+assert not os.path.exists(os.path.join(merged, "expectations.csv")), "a merged export kept one folder's expectations"
+PYEOF
+# a kept cell whose swept keys differ (the matrix changed): refused, naming the cell
+/usr/bin/python3 - "$work/ex-merge/matrix.json" <<'PYEOF'
+import json, sys
+m = json.load(open(sys.argv[1]))
+c = next(c for c in m["cells"] if "modedrained" in c["cell"]); c["keys"]["driver.gamma"] = "0.7"
+json.dump(m, open(sys.argv[1], "w"))
+PYEOF
+if "$src/tools/export-matrix" "$work/m-part" "$work/ex-merge" --merge 2>"$work/err.txt"; then
+  echo "export-matrix --merge kept a cell whose keys changed"; exit 1
+fi
+grep -q "modedrained.*swept keys" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
+if "$src/tools/export-matrix" "$work/m-part" "$work/ex-new" --merge 2>"$work/err.txt"; then
+  echo "export-matrix --merge into a new folder"; exit 1
+fi
+grep -q "no earlier export" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
 mkdir -p "$work/foreign" && echo keep > "$work/foreign/notes.txt"
 if "$src/tools/export-matrix" "$work/m" "$work/foreign" 2>"$work/err.txt"; then
   echo "export-matrix wrote into a folder it did not make"; exit 1

@@ -24,7 +24,9 @@ static const char* kUsage = R"(usage:
   liquefy check SCENARIO [--set section.key=value]... [--calibrate SECONDS]
   liquefy resume RUN_DIR [--quiet]   (continue a stopped run from RUN_DIR/checkpoint.bin)
   liquefy matrix FILE [-j N] [--out DIR] [--set section.key=value]... [--threads N] [--retry-failed]
+                      [--only PATTERN]...   (only the cells whose NAME or STAGE/NAME matches)
   liquefy matrix FILE --list | --gather | --submit slurm [--sbatch ARG]...  [--out DIR]
+  liquefy matrix FILE --cell STAGE/NAME [--out DIR]   (one cell, in this process)
   liquefy plugins
   liquefy describe NAME        (a plugin name, or "run" for the framework's [run] keys)
   liquefy verify NAME [key=value]...   (the contract checks of a contact or permeability law)
@@ -198,6 +200,7 @@ int main(int argc, char** argv) {
           "sbatch", po::value<std::vector<std::string>>()->composing(), "extra sbatch argument")(
           "progress", po::value<double>(), "seconds between progress lines")(
           "cell", po::value<std::string>(), "run one cell STAGE/NAME")(
+          "only", po::value<std::vector<std::string>>()->composing(), "only the cells matching this pattern")(
           "stage", po::value<std::string>(), "stage of --cell-index")(
           "cell-index", po::value<long>(), "run one cell by its index in --stage")(
           "under-runner", "internal: started by the local runner")(
@@ -237,6 +240,9 @@ int main(int argc, char** argv) {
       if (vm.count("set")) o.sets = vm["set"].as<std::vector<std::string>>();
       for (const auto& s : o.sets)
         if (s.find('\'') != std::string::npos) throw Error("--set " + s + ": quotes are not allowed in matrix overrides");
+      if (vm.count("only")) o.only = vm["only"].as<std::vector<std::string>>();
+      if (!o.only.empty() && (vm.count("cell") || vm.count("cell-index") || vm.count("gather")))
+        throw Error("matrix: --only selects cells for a run, --submit or --list, not for --cell or --gather");
       o.retry_failed = vm.count("retry-failed") > 0;
       o.quiet = vm.count("quiet") > 0;
       o.under_runner = vm.count("under-runner") > 0;

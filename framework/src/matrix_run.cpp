@@ -2,6 +2,7 @@
 
 #include <dlfcn.h>
 #include <fcntl.h>
+#include <fnmatch.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -169,6 +170,15 @@ void write_record(const fs::path& p, const MatrixCell& c, const CellRecord& r) {
   j["error"] = r.error;
   j["wall_s"] = r.wall_s;
   write_file_atomic(p, j.dump(1) + "\n");
+}
+
+// --only: whether the cell is one the run takes (no patterns: every cell).
+bool selected(const MatrixRunOptions& opt, const MatrixCell& c) {
+  if (opt.only.empty()) return true;
+  const std::string full = c.stage + "/" + c.name;
+  for (const auto& p : opt.only)
+    if (fnmatch(p.c_str(), c.name.c_str(), 0) == 0 || fnmatch(p.c_str(), full.c_str(), 0) == 0) return true;
+  return false;
 }
 
 bool finished(const CellRecord& r, const std::string& hash, bool retry_failed) {
@@ -374,6 +384,16 @@ std::string csv_field(const std::string& s) {
   std::string q = "\"";
   for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
   return q + "\"";
+}
+
+// The pass/fail table beside matrix.csv (the runner's end and --gather).
+void write_expectations(const fs::path& out, const std::vector<ExpectationRow>& rows) {
+  std::ostringstream csv;
+  csv << "expectation,subject,value,expected,result,detail\n";
+  for (const auto& r : rows)
+    csv << csv_field(r.expectation) << "," << csv_field(r.subject) << "," << csv_field(r.value) << ","
+        << csv_field(r.expected) << "," << (r.pass ? "pass" : "FAIL") << "," << csv_field(r.detail) << "\n";
+  write_file_atomic(out / "expectations.csv", csv.str());
 }
 
 std::string num_text(double v) {
@@ -1057,6 +1077,15 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     return run_one_cell(m, *c, f, reg, threads, opt.retry_failed);
   }
 
+  for (const auto& p : opt.only) {
+    if (p.empty()) throw Error("--only needs a cell name or shell pattern (e.g. 'dpp-G0.3-*')");
+    MatrixRunOptions one;
+    one.only = {p};
+    if (std::none_of(m.cells.begin(), m.cells.end(), [&](const MatrixCell& c) { return selected(one, c); }))
+      throw Error(file.string() + ": --only " + p + " matches no cell (NAME or STAGE/NAME; liquefy matrix " +
+                  file.string() + " --list shows them)");
+  }
+
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::size_t stage_max = 0;
   for (const auto& st : m.stages) {
@@ -1077,7 +1106,8 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
       for (std::size_t i = 0; i < m.cells.size(); ++i) walls.add(i);
       double left = 0;
       for (std::size_t i = 0; i < m.cells.size(); ++i)
-        if (res[i].status == "pending" || res[i].status == "running") left += walls.estimate(i);
+        if ((res[i].status == "pending" || res[i].status == "running") && selected(opt, m.cells[i]))
+          left += walls.estimate(i);
       std::cout << "matrix " << file.string() << (m.title.empty() ? "" : ": " + m.title) << "\n"
                 << "folder " << out.string() << "\n";
       if (left > 0)
@@ -1090,7 +1120,8 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
                                      : (e > 0 ? "est. " + format_hms(e) : std::string());
         std::cout << "  " << std::left << std::setw(8) << m.cells[i].stage << " " << std::setw(40)
                   << m.cells[i].name << " " << std::setw(10) << res[i].status << " " << when
-                  << (res[i].error.empty() ? "" : "  " + res[i].error) << "\n";
+                  << (res[i].error.empty() ? "" : "  " + res[i].error)
+                  << (selected(opt, m.cells[i]) ? "" : "  (not in --only)") << "\n";
       }
       return 0;
     }
@@ -1100,7 +1131,10 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     std::size_t done = 0, failed = 0, bad = 0;
     for (const auto& r : res) done += r.status == "completed", failed += r.status == "failed" || r.status == "crashed";
     for (const auto& r : rows) bad += !r.pass;
-    if (!rows.empty()) std::cout << format_expectations(rows);
+    if (!rows.empty()) {
+      std::cout << format_expectations(rows);
+      write_expectations(out, rows);
+    }
     std::cout << "matrix: " << done << "/" << res.size() << " cells completed, " << failed
               << " failed; " << rows.size() - bad << "/" << rows.size()
               << " expectations hold; results in " << (out / "matrix.csv").string() << "\n";
@@ -1130,7 +1164,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
       for (const auto& n : st.needs) upstream_submitted = upstream_submitted || job_of.count(n);
       for (std::size_t i = 0; i < m.cells.size(); ++i) {
         const MatrixCell& c = m.cells[i];
-        if (c.stage != st.name) continue;
+        if (c.stage != st.name || !selected(opt, c)) continue;
         const bool known = !plan.hashes[i].empty();
         if (known && !upstream_submitted && finished(read_record(f.state(c)), plan.hashes[i], opt.retry_failed))
           continue;
@@ -1192,7 +1226,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   // ---- local runner
   std::vector<std::size_t> todo;
   std::vector<CellResult> res = gather(m, f, plan, reg, threads);
-  std::size_t done_before = 0;
+  std::size_t done_before = 0, left_out = 0;
   for (std::size_t i = 0; i < m.cells.size(); ++i) {  // stages in run order
     // A cell reading a cell that will run now cannot be known to be done: its input changes.
     bool upstream_runs = false;
@@ -1204,6 +1238,10 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     const bool known = !plan.hashes[i].empty();
     if (known && finished(read_record(f.state(m.cells[i])), plan.hashes[i], opt.retry_failed)) {
       ++done_before;
+      continue;
+    }
+    if (!selected(opt, m.cells[i])) {  // --only: left as it is
+      ++left_out;
       continue;
     }
     todo.push_back(i);
@@ -1221,7 +1259,8 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   }
   std::cout << "matrix " << file.string() << (m.title.empty() ? "" : ": " + m.title) << "\n"
             << "  " << m.cells.size() << " cells, " << done_before << " done, " << todo.size()
-            << " to run; " << jobs << " at a time, " << threads << " thread(s) each; estimated "
+            << " to run"
+            << (left_out ? ", " + std::to_string(left_out) + " left out by --only" : std::string()) << "; " << jobs << " at a time, " << threads << " thread(s) each; estimated "
             << format_hms(total_est / jobs) << " (" << walls.origin()
             << (unknown ? "; " + std::to_string(unknown) + " cells known only once their inputs exist" : "")
             << ")\n"
@@ -1438,12 +1477,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   for (const auto& r : rows) bad += !r.pass;
   if (!rows.empty()) {
     std::cout << format_expectations(rows);
-    std::ostringstream csv;
-    csv << "expectation,subject,value,expected,result,detail\n";
-    for (const auto& r : rows)
-      csv << csv_field(r.expectation) << "," << csv_field(r.subject) << "," << csv_field(r.value) << ","
-          << csv_field(r.expected) << "," << (r.pass ? "pass" : "FAIL") << "," << csv_field(r.detail) << "\n";
-    write_file_atomic(out / "expectations.csv", csv.str());
+    write_expectations(out, rows);
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t_start).count();
   std::cout << "matrix: " << done << "/" << res.size() << " cells completed, "
@@ -1451,6 +1485,13 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
             << " expectations hold; " << std::fixed << std::setprecision(1) << wall << " s; results in "
             << (out / "matrix.csv").string() << std::endl;
   if (g_stop) return 130;
+  if (!opt.only.empty()) {  // a part of the matrix: whether its cells completed (the expectations
+    std::size_t sel = 0, sel_done = 0;  // read cells left out, so they do not decide)
+    for (std::size_t i = 0; i < res.size(); ++i)
+      if (selected(opt, m.cells[i])) ++sel, sel_done += res[i].status == "completed";
+    std::cout << "matrix: --only: " << sel_done << "/" << sel << " selected cells completed" << std::endl;
+    return sel_done == sel ? 0 : 1;
+  }
   return done + expected_failures(m, rows, res) == res.size() && bad == 0 ? 0 : 1;
 }
 

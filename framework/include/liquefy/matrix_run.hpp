@@ -36,6 +36,10 @@ struct MatrixRunOptions {
   bool under_runner = false;  // started by the local runner, which holds the matrix lock
   std::vector<std::string> sbatch_args;  // Submit: extra sbatch arguments
   std::vector<std::string> sets;         // --set section.key=value for every cell
+  // --only PATTERN (repeatable): the local runner, --submit and --list's "cells to run" take
+  // only the cells whose NAME or STAGE/NAME matches one of these shell patterns (fnmatch); a
+  // pattern matching no cell is an error. Empty: every cell.
+  std::vector<std::string> only;
 };
 
 // The command; returns the process exit code (0: every cell completed and every expectation
