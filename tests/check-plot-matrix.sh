@@ -5,7 +5,7 @@
 # refuse an unknown figure with a message naming it; tools/compare-runs on two cells must label
 # them by the key that differs (fluid.plugin), not by their shared title. tools/export-matrix must
 # copy the completed cells' summaries and thinned series into a folder plot-matrix draws, and
-# refuse a folder it did not write.
+# refuse a folder it did not write, and name input files so that an exported cell runs from any clone.
 # usage: check-plot-matrix.sh LIQUEFY_CLI SOURCE_DIR WORK_DIR
 set -euo pipefail
 cli=$1 src=$(cd "$2" && pwd) work=$3
@@ -77,14 +77,23 @@ done
 "$src/tools/export-matrix" "$work/m" "$work/ex" --interval 0.0005 > "$work/export.log"
 grep -q "exported 8/8 completed cells" "$work/export.log" || { cat "$work/export.log"; exit 1; }
 /usr/bin/python3 - "$work/m" "$work/ex" 0.0005 <<'PYEOF'
-import csv, json, os, sys
+import csv, json, os, re, sys
 run, ex, step = sys.argv[1], sys.argv[2], float(sys.argv[3])
 cells = [c for c in json.load(open(os.path.join(ex, "matrix.json")))["cells"] if c["status"] == "completed"]
 assert len(cells) == 8, len(cells)
+def resolved(text, d):  # an exported resolved.ini with its relative input paths made absolute again
+    out = []
+    for line in text.splitlines():
+        m = re.match(r"^(\s*[A-Za-z0-9_.]+\s*=\s*)(\S+)(.*)$", line)
+        if m and not m.group(2).startswith("/") and os.path.isfile(os.path.join(d, m.group(2))):
+            line = m.group(1) + os.path.normpath(os.path.join(os.path.abspath(d), m.group(2))) + m.group(3)
+        out.append(line)
+    return out
 for c in cells:
-    for name in ("summary.json", "resolved.ini"):
-        a, b = open(os.path.join(run, c["dir"], name)).read(), open(os.path.join(ex, c["dir"], name)).read()
-        assert a == b, f"{c['dir']}/{name} differs from the run's"
+    a, b = open(os.path.join(run, c["dir"], "summary.json")).read(), open(os.path.join(ex, c["dir"], "summary.json")).read()
+    assert a == b, f"{c['dir']}/summary.json differs from the run's"
+    a, b = open(os.path.join(run, c["dir"], "resolved.ini")).read(), open(os.path.join(ex, c["dir"], "resolved.ini")).read()
+    assert resolved(b, os.path.join(ex, c["dir"])) == a.splitlines(), f"{c['dir']}/resolved.ini names other inputs than the run's"
     full = list(csv.reader(open(os.path.join(run, c["dir"], "compaction.csv"))))
     thin = list(csv.reader(open(os.path.join(ex, c["dir"], "compaction.csv"))))
     assert thin[0] == full[0] and thin[1] == full[1] and thin[-1] == full[-1], "header, first or last row lost"
@@ -154,6 +163,34 @@ if "$src/tools/export-matrix" "$work/m-part" "$work/ex-new" --merge 2>"$work/err
 fi
 grep -q "no earlier export" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
 mkdir -p "$work/foreign" && echo keep > "$work/foreign/notes.txt"
+# an export committed in a checkout names its input files relative to the cell's folder: after
+# the checkout moves (another clone, another machine), the exported resolved.ini still runs and
+# gives the cell's series again
+proj="$work/proj"
+mkdir -p "$proj/scen" && git init -q "$proj"
+cp "$src/tests/data/small-packing.txt" "$proj/scen/"
+cat > "$proj/scen/m.ini" <<EOF
+[matrix]
+title = portable export
+scenario = $src/tests/data/small-layer.ini
+run.duration = 0.001
+initializer.file = small-packing.txt   # relative to this file
+solid.threads = 1
+
+[axis.gamma]
+driver.gamma = 0.2
+EOF
+"$cli" matrix "$proj/scen/m.ini" --out "$proj/runs/m" > "$work/portable.log" 2>&1 || { cat "$work/portable.log"; exit 1; }
+"$src/tools/export-matrix" "$proj/runs/m" "$proj/docs/ex" --interval 0 > /dev/null
+pcell=$(cd "$proj/docs/ex" && ls -d main/*/ | head -n 1)
+grep -q "^file = ../../../../scen/small-packing.txt " "$proj/docs/ex/$pcell/resolved.ini" ||
+  { grep -n "^file" "$proj/docs/ex/$pcell/resolved.ini"; echo "export-matrix left the packing's absolute path"; exit 1; }
+mv "$proj" "$work/proj-moved"
+"$cli" run "$work/proj-moved/docs/ex/$pcell/resolved.ini" --out "$work/proj-rerun" --quiet > "$work/portable.log" 2>&1 ||
+  { cat "$work/portable.log"; echo "the exported resolved.ini does not run after its checkout moved"; exit 1; }
+cmp "$work/proj-rerun/compaction.csv" "$work/proj-moved/docs/ex/$pcell/compaction.csv" ||
+  { echo "the exported resolved.ini, run again, gave another series"; exit 1; }
+
 if "$src/tools/export-matrix" "$work/m" "$work/foreign" 2>"$work/err.txt"; then
   echo "export-matrix wrote into a folder it did not make"; exit 1
 fi
