@@ -92,7 +92,9 @@ def fig3(folder, brk=""):
                     kink = brk == "dpp_kink" and g == 0.25
                     phi = [PHI0 + rate * min(t, 5) + (rate * max(0.0, min(t, 5) - 1.5) if kink else 0) for t in ts]
                 end = [p for t, p in zip(ts, phi) if t >= 5.8]
-                s = {"compaction": {"dphi_rel_end_mean": (sum(end) / len(end) - PHI0) / PHI0}}
+                s = {"compaction": {"dphi_rel_end_mean": (sum(end) / len(end) - PHI0) / PHI0},
+                     "performance": {"init_wall_s": 1.0, "run_wall_s": 99.0, "resumes": 1},
+                     "liquefy": {"commit": "abcdef123456"}}
                 if mode == "dpp":
                     s["front"] = front_summary(0.07 if brk == "front_speed" else 0.05, 0.052,
                                                -1 if brk == "crossing" else 5.2, brk == "episode",
@@ -130,6 +132,8 @@ def claims(*args):
         sys.exit(f"paper-claims {' '.join(args)} exited {p.returncode}: {p.stderr}")
     rows = {}
     for line in p.stdout.splitlines():
+        if line.startswith("| cell |"):
+            break  # the table of cells, below the claims
         if line.startswith("| ") and not line.startswith("| claim") and not line.startswith("|---"):
             cols = [c.strip() for c in line.strip("|").split(" | ")]
             rows[cols[0]] = cols[-2]  # the verdict (the last column names the cells)
@@ -145,6 +149,16 @@ good = claims("--fig3", F3, "--fig4", F4)
 shown = subprocess.run([tool, "--fig3", F3], capture_output=True, text=True).stdout
 if "φ0 0.4460, φc 0.4400" not in shown:
     errors.append("the front row does not show the passed rows' φ0 and φc")
+# the table of cells: the figures of a cell whose series are known (DPP: phi0 - 1e-3 t until
+# 5 s, then flat; Delta phi / phi0 = -0.222 % per second), its wall time, resumes and build
+row = [l for l in shown.splitlines() if l.startswith("| DPP Γ 0.25 A 0.0431cm |")]
+want = "| DPP Γ 0.25 A 0.0431cm | -0.22, -0.44, -1.11, -1.11 % | -1.11 % | -1.00e-03 → "
+if not row or not row[0].startswith(want) or not row[0].endswith("| 5.20 s | 100 s (1 resume) | abcdef1 |"):
+    errors.append(f"the cells table's row: {row}, expected '{want}... | 5.20 s | 100 s (1 resume) | abcdef1 |'")
+hpp = [l for l in shown.splitlines() if l.startswith("| HPP Γ 0.25 A 0.431cm |")]
+d1 = -0.02 * (1 - math.exp(-1 / 1.5)) / (1 - math.exp(-4))
+if not hpp or f"| {100 * d1:.2f}, " not in hpp[0] or "| — | 100 s" not in hpp[0]:
+    errors.append(f"the cells table's HPP row: {hpp}, expected Δ at 1 s {100 * d1:.2f} % and no front")
 if len(good) < 17:
     errors.append(f"expected 17 claims, got {len(good)}: {list(good)}")
 for claim, verdict in good.items():
@@ -200,6 +214,8 @@ for c in m["cells"]:
 with open(os.path.join(part, "matrix.json"), "w") as f:
     json.dump(m, f)
 rows = claims("--fig3", part)
+if "| HPP Γ 0.3 A 0.0431cm | pending |" not in subprocess.run([tool, "--fig3", part], capture_output=True, text=True).stdout:
+    errors.append("the cells table does not list a pending cell as pending")
 for claim in ("threshold Γc, HPP (Fig. 3a)", "HPP: the rate falls with time (Fig. 3a)",
               "DPP: the initial rate is constant (Fig. 3b)", "front speed, Eq. 25 (Fig. 3, Γ ≥ 0.2)"):
     if "pending" not in rows.get(claim, "") or "Γ 0.3" not in rows.get(claim, ""):
