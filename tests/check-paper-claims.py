@@ -187,6 +187,10 @@ for brk, prefixes in list(breaks3.items()) + list(breaks4.items()):
             errors.append(f"{brk}: no claim starting '{prefix}'")
         elif "FAIL" not in rows[hit[0]]:
             errors.append(f"{brk}: '{hit[0]}' is '{rows[hit[0]]}', expected FAIL")
+# a front that never crossed (crossing_time_s = -1) reads so in the cells table
+p = subprocess.run([tool, "--fig3", os.path.join(work, "bad3-crossing")], capture_output=True, text=True)
+if not any(l.startswith("| DPP Γ 0.25 A 0.0431cm |") and "| not in the run |" in l for l in p.stdout.splitlines()):
+    errors.append("the cells table does not say a front did not cross")
 # a replica that compacts at Gamma = 0.1 (the second packing) breaks the threshold, and the row shows its range
 rep = os.path.join(work, "replicas")
 write_matrix(rep, "synthetic replicas", [], [

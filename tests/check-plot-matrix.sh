@@ -168,7 +168,8 @@ mkdir -p "$work/foreign" && echo keep > "$work/foreign/notes.txt"
 # gives the cell's series again
 proj="$work/proj"
 mkdir -p "$proj/scen" && git init -q "$proj"
-cp "$src/tests/data/small-packing.txt" "$proj/scen/"
+cp "$src/tests/data/small-packing.txt" "$proj/scen/" && cp "$src/tests/data/small-packing.txt" "$proj/scen/untracked.txt"
+git -C "$proj" add scen/small-packing.txt   # tracked: a clone has it
 cat > "$proj/scen/m.ini" <<EOF
 [matrix]
 title = portable export
@@ -185,6 +186,29 @@ EOF
 pcell=$(cd "$proj/docs/ex" && ls -d main/*/ | head -n 1)
 grep -q "^file = ../../../../scen/small-packing.txt " "$proj/docs/ex/$pcell/resolved.ini" ||
   { grep -n "^file" "$proj/docs/ex/$pcell/resolved.ini"; echo "export-matrix left the packing's absolute path"; exit 1; }
+# --merge rewrites a kept cell's absolute path (an export made before this rule) the same way:
+# a part run that has not run the cell (pending, its folder gone) keeps DEST's copy
+sed -i "s|^file = ../../../../scen/small-packing.txt |file = $proj/scen/small-packing.txt |" "$proj/docs/ex/$pcell/resolved.ini"
+cp -r "$proj/runs/m" "$proj/runs/part" && rm -rf "$proj/runs/part/$pcell"
+/usr/bin/python3 - "$proj/runs/part/matrix.json" <<'PYEOF'
+import json, sys
+m = json.load(open(sys.argv[1]))
+for c in m["cells"]:
+    c["status"] = "pending"
+json.dump(m, open(sys.argv[1], "w"))
+PYEOF
+"$src/tools/export-matrix" "$proj/runs/part" "$proj/docs/ex" --interval 0 --merge > "$work/portable.log" 2>&1
+grep -q "1 kept from the earlier export" "$work/portable.log" || { cat "$work/portable.log"; echo "the cell was not kept"; exit 1; }
+grep -q "^file = ../../../../scen/small-packing.txt " "$proj/docs/ex/$pcell/resolved.ini" ||
+  { grep -n "^file" "$proj/docs/ex/$pcell/resolved.ini"; echo "export-matrix --merge left a kept cell's absolute path"; exit 1; }
+# a file git does not track (a clone would not have it) stays absolute, and the export says so
+"$cli" matrix "$proj/scen/m.ini" --out "$proj/runs/u" --set initializer.file="$proj/scen/untracked.txt" > "$work/portable.log" 2>&1 ||
+  { cat "$work/portable.log"; exit 1; }
+"$src/tools/export-matrix" "$proj/runs/u" "$proj/docs/ex-u" --interval 0 > "$work/portable.log" 2>&1
+grep -q "^file = $proj/scen/untracked.txt " "$proj/docs/ex-u/$pcell/resolved.ini" ||
+  { grep -n "^file" "$proj/docs/ex-u/$pcell/resolved.ini"; echo "an untracked input was rewritten"; exit 1; }
+grep -q "1 input path(s) left absolute in resolved.ini (not a file git tracks" "$work/portable.log" ||
+  { cat "$work/portable.log"; echo "the export did not say it left a path absolute"; exit 1; }
 mv "$proj" "$work/proj-moved"
 "$cli" run "$work/proj-moved/docs/ex/$pcell/resolved.ini" --out "$work/proj-rerun" --quiet > "$work/portable.log" 2>&1 ||
   { cat "$work/portable.log"; echo "the exported resolved.ini does not run after its checkout moved"; exit 1; }
