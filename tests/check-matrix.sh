@@ -243,10 +243,11 @@ run.duration = 0.001
 [axis.g]
 driver.gamma = 0.1, 0.2, 0.3
 INI
-"$cli" matrix "$work/only.ini" --out "$work/only" --only 'g0.[13]' > "$work/only.log" 2>&1 ||
+"$cli" matrix "$work/only.ini" --out "$work/only" --only 'g0.[13]' --progress 0.001 -j 1 > "$work/only.log" 2>&1 ||
   { cat "$work/only.log"; fail "--only: the selected cells did not complete (or the exit code counts the others)"; }
 grep -q "3 cells, 0 done, 2 to run, 1 left out by --only" "$work/only.log" || { cat "$work/only.log"; fail "--only plan"; }
 grep -q -- "--only: 2/2 selected cells completed" "$work/only.log" || { cat "$work/only.log"; fail "--only summary"; }
+grep -q "1 running, 1 waiting, 1 left out by --only, ETA" "$work/only.log" || { cat "$work/only.log"; fail "--only progress line"; }
 [[ $(status_of "$work/only" g0.1) == completed && $(status_of "$work/only" g0.3) == completed ]] || fail "--only: selected cells"
 [[ $(status_of "$work/only" g0.2) == pending ]] || fail "--only ran a cell it left out"
 "$cli" matrix "$work/only.ini" --out "$work/only" --only main/g0.2 --list > "$work/only-list.log" 2>&1

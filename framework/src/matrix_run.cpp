@@ -1285,7 +1285,8 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
     }
     std::cout << "matrix: " << done_before + finished_n << "/" << m.cells.size() << " done ("
               << failed_n << " failed), " << running.size() << " running, " << todo.size() - running.size()
-              << " waiting, ETA " << format_hms(left / jobs)
+              << " waiting" << (left_out ? ", " + std::to_string(left_out) + " left out by --only" : std::string())
+              << ", ETA " << format_hms(left / jobs)
               << (unknown_left ? " + " + std::to_string(unknown_left) + " cells not yet estimated" : "")
               << std::endl;
   };
