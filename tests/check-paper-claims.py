@@ -15,7 +15,8 @@ Then one folder per claim with that one thing broken (Gamma_c moved to 0.25, HPP
 rate doubling after 1.5 s, Eq. 21 off by 30 %, one cell's rate 1.5x, the front at 0.07 m/s, no
 crossing, an episode ending late, a profile 20 % off; in Fig. 4 rates going as kappa0^0.5, one
 Gamma's rates 1.3x, Eq. 21 off by 30 %, the front at 0.07 m/s): that claim must FAIL. A replica that compacts at
-Gamma = 0.1 must fail the threshold; cells not completed make their claims pending.
+Gamma = 0.1 must fail the threshold; cells not completed make their claims pending, and a Fig. 4
+run part way shows its figures so far (the exponent over the kappa0 of one Gamma and A) unjudged.
 
   check-paper-claims.py SOURCE_DIR WORK_DIR
 """
@@ -224,6 +225,31 @@ for claim in ("threshold Γc, HPP (Fig. 3a)", "HPP: the rate falls with time (Fi
               "DPP: the initial rate is constant (Fig. 3b)", "front speed, Eq. 25 (Fig. 3, Γ ≥ 0.2)"):
     if "pending" not in rows.get(claim, "") or "Γ 0.3" not in rows.get(claim, ""):
         errors.append(f"Γ = 0.3 not completed: '{claim}' is '{rows.get(claim)}', expected it pending on Γ 0.3")
+# Fig. 4 part way (rates going as kappa0^0.5): only Gamma 0.25, A 0.0431cm completed at the
+# lowest and highest kappa0. No verdict yet, but the rows show the figures so far: the exponent
+# over the two points of one (Gamma, A), and Eq. 21 at each kappa0 with how many cells it has
+part4 = os.path.join(work, "part4")
+shutil.copytree(os.path.join(work, "bad4-exponent"), part4)
+with open(os.path.join(part4, "matrix.json")) as f:
+    m = json.load(f)
+for c in m["cells"]:
+    v = c["values"]
+    if not (v["gamma"] == 0.25 and v["A"] == AS[0] and v["kappa"] in (3.1e-12, 6.1e-11)):
+        c["status"] = "pending"
+with open(os.path.join(part4, "matrix.json"), "w") as f:
+    json.dump(m, f)
+rows = claims("--fig3", F3, "--fig4", part4)
+out4 = subprocess.run([tool, "--fig3", F3, "--fig4", part4], capture_output=True, text=True).stdout
+for claim in ("Fig. 4: the rate scales with κ0", "Fig. 4: the rate at each κ0 is Eq. 21's",
+              "Fig. 4: the curves of one κ0 collapse"):
+    if not rows.get(claim, "").startswith("pending"):
+        errors.append(f"Fig. 4 part way: '{claim}' is '{rows.get(claim)}', expected pending")
+want = f"so far at Γ 0.25 A {AS[0]}: exponent 0.50 over 2 κ0 (3.1e-12, 6.1e-11)"
+if want not in out4:
+    errors.append(f"Fig. 4 part way: the scaling row does not show '{want}'")
+want = f"κ0 3.1e-12 so far: {1e-3 * (3.1e-12 / 6.1e-11) ** 0.5:.2e} against"
+if want not in out4 or "; 1 of 4 cells)" not in out4:
+    errors.append(f"Fig. 4 part way: the Eq. 21 row does not show '{want}... (…; 1 of 4 cells)'")
 # --insert fills a document's marked block; --check then passes, and fails once the data change
 doc = os.path.join(work, "doc.md")
 with open(doc, "w") as f:
