@@ -238,18 +238,27 @@ for c in m["cells"]:
         c["status"] = "pending"
 with open(os.path.join(part4, "matrix.json"), "w") as f:
     json.dump(m, f)
+# the two completed cells get a bulk porosity whose rate goes as kappa0 (Eq. 21's -1e-3 (k / 6.1e-11))
+for k in (3.1e-12, 6.1e-11):
+    path = os.path.join(part4, "main", f"k{k}-G0.25-A{AS[0]}", "compaction.csv")
+    with open(path, "w") as f:
+        f.write("t,phi,dphi_rel,phi_bulk\n")
+        for i in range(121):
+            t = 0.05 * i
+            phi = PHI0 - 1e-3 * (k / 6.1e-11) ** 0.5 * t
+            f.write(f"{t!r},{phi!r},{(phi - PHI0) / PHI0!r},{PHI0 - 1e-3 * k / 6.1e-11 * t!r}\n")
 rows = claims("--fig3", F3, "--fig4", part4)
 out4 = subprocess.run([tool, "--fig3", F3, "--fig4", part4], capture_output=True, text=True).stdout
 for claim in ("Fig. 4: the rate scales with κ0", "Fig. 4: the rate at each κ0 is Eq. 21's",
               "Fig. 4: the curves of one κ0 collapse"):
     if not rows.get(claim, "").startswith("pending"):
         errors.append(f"Fig. 4 part way: '{claim}' is '{rows.get(claim)}', expected pending")
-want = f"so far at Γ 0.25 A {AS[0]}: exponent 0.50 over 2 κ0 (3.1e-12, 6.1e-11)"
+want = f"so far at Γ 0.25 A {AS[0]}: exponent 0.50; bulk φ 1.00 over 2 κ0 (3.1e-12, 6.1e-11)"
 if want not in out4:
     errors.append(f"Fig. 4 part way: the scaling row does not show '{want}'")
 want = f"κ0 3.1e-12 so far: {1e-3 * (3.1e-12 / 6.1e-11) ** 0.5:.2e} against"
-if want not in out4 or "; 1 of 4 cells)" not in out4:
-    errors.append(f"Fig. 4 part way: the Eq. 21 row does not show '{want}... (…; 1 of 4 cells)'")
+if want not in out4 or "; bulk φ 1.00; 1 of 4 cells)" not in out4:
+    errors.append(f"Fig. 4 part way: the Eq. 21 row does not show '{want}... (…; bulk φ 1.00; 1 of 4 cells)'")
 # --insert fills a document's marked block; --check then passes, and fails once the data change
 doc = os.path.join(work, "doc.md")
 with open(doc, "w") as f:
