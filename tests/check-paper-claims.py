@@ -256,9 +256,10 @@ for claim in ("Fig. 4: the rate scales with κ0", "Fig. 4: the rate at each κ0 
 want = f"so far at Γ 0.25 A {AS[0]}: exponent 0.50; bulk φ 1.00 over 2 κ0 (3.1e-12, 6.1e-11)"
 if want not in out4:
     errors.append(f"Fig. 4 part way: the scaling row does not show '{want}'")
-want = f"κ0 3.1e-12 so far: {1e-3 * (3.1e-12 / 6.1e-11) ** 0.5:.2e} against"
-if want not in out4 or "; bulk φ 1.00; 1 of 4 cells)" not in out4:
-    errors.append(f"Fig. 4 part way: the Eq. 21 row does not show '{want}... (…; bulk φ 1.00; 1 of 4 cells)'")
+r_k, p_k = 1e-3 * (3.1e-12 / 6.1e-11) ** 0.5, 1e-3 * 3.1e-12 / 6.1e-11
+want = f"κ0 3.1e-12 so far: {r_k:.2e} against {p_k:.2e} 1/s ({r_k / p_k:.2f}; bulk φ 1.00; 1 of 4 cells)"
+if want not in out4:
+    errors.append(f"Fig. 4 part way: the Eq. 21 row does not show '{want}'")
 # --insert fills a document's marked block; --check then passes, and fails once the data change
 doc = os.path.join(work, "doc.md")
 with open(doc, "w") as f:
