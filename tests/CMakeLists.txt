@@ -77,6 +77,10 @@ add_test(NAME paper_claims
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-paper-claims.py ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/paper-claims-test)
 set_tests_properties(paper_claims PROPERTIES LABELS matrix)
+# tools/settling-rows: the row means of a constructed run's profiles against Eq. 22 and Darcy.
+add_test(NAME settling_rows
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-settling-rows.py ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/settling-rows-test)
 add_test(NAME docs_paper_claims_current
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-paper-claims-current.sh ${PROJECT_SOURCE_DIR})
 # SIGTERM / SIGINT stop a run with its outputs and an "interrupted" summary (issue 12).
