@@ -43,9 +43,11 @@ def write_matrix(folder, title, axes, cells):
         with open(os.path.join(folder, d, "summary.json"), "w") as f:
             json.dump(summary, f)
         with open(os.path.join(folder, d, "compaction.csv"), "w") as f:
-            f.write("t,phi,dphi_rel\n")
-            for t, phi in compaction:
-                f.write(f"{t!r},{phi!r},{(phi - PHI0) / PHI0!r}\n")
+            extra = len(compaction[0]) == 4 if compaction else False  # (t, phi, phi_bulk, height)
+            f.write("t,phi,dphi_rel" + (",phi_bulk,height" if extra else "") + "\n")
+            for row in compaction:
+                t, phi = row[0], row[1]
+                f.write(f"{t!r},{phi!r},{(phi - PHI0) / PHI0!r}" + (f",{row[2]!r},{row[3]!r}" if extra else "") + "\n")
         rows.append({"cell": name, "dir": d, "stage": "main", "status": "completed", "values": values})
     with open(os.path.join(folder, "matrix.json"), "w") as f:
         json.dump({"title": title, "axes": axes, "cells": rows, "matrix": "synthetic"}, f)
@@ -119,10 +121,14 @@ def fig4(folder, brk=""):
                     rate *= 1.3
                 ts = [0.05 * i for i in range(121)]
                 phi = [PHI0 + rate * t for t in ts]
+                # the bulk porosity as the layer's; the height sinking at the speed that gives the
+                # same rate: (1 - phi0) / H0 |dH/dt| = |rate|
+                H0 = 0.28
+                comp = [(t, p, p, H0 + rate * t * H0 / (1 - PHI0)) for t, p in zip(ts, phi)]
                 s = {"compaction": {"dphi_rel_end_mean": rate * 6 / PHI0},
                      "front": front_summary(0.07 if brk == "front4" else 0.05, 0.052, 5.2, False, 0.0)}
                 s["front"]["predicted"]["compaction_rate_per_s"] = -1e-3 * k / 6.1e-11 * (1.3 if brk == "eq21_4" else 1)
-                cells.append((f"k{k}-G{g}-A{a}", {"kappa": k, "gamma": g, "A": a}, s, list(zip(ts, phi))))
+                cells.append((f"k{k}-G{g}-A{a}", {"kappa": k, "gamma": g, "A": a}, s, comp))
     axes = [{"name": "kappa", "values": [str(k) for k in kappas], "labels": [str(k) for k in kappas]}]
     write_matrix(folder, "synthetic Fig. 4", axes, cells)
 
@@ -225,41 +231,56 @@ for claim in ("threshold Γc, HPP (Fig. 3a)", "HPP: the rate falls with time (Fi
               "DPP: the initial rate is constant (Fig. 3b)", "front speed, Eq. 25 (Fig. 3, Γ ≥ 0.2)"):
     if "pending" not in rows.get(claim, "") or "Γ 0.3" not in rows.get(claim, ""):
         errors.append(f"Γ = 0.3 not completed: '{claim}' is '{rows.get(claim)}', expected it pending on Γ 0.3")
-# Fig. 4 part way (rates going as kappa0^0.5): only Gamma 0.25, A 0.0431cm completed at the
-# lowest and highest kappa0. No verdict yet, but the rows show the figures so far: the exponent
-# over the two points of one (Gamma, A), and Eq. 21 at each kappa0 with how many cells it has
+# Fig. 4 part way (layer rates going as kappa0^0.5): completed, Gamma 0.25 A 0.0431cm at the
+# lowest and highest kappa0, and Gamma 0.2 A 0.0431cm at the lowest and at 1.5e-11 with twice the
+# layer rate (a fit mixing Gamma would have three kappa0 at Gamma 0.25). Their bulk porosity falls as kappa0 (Eq. 21's rate), their
+# height sinks at 1.2x Eq. 21. No verdict yet; the rows show the figures so far: the exponents
+# over the two points of Gamma 0.25, Eq. 21 at each kappa0 with its cell count, the collapse
+# where a kappa0 has two cells
 part4 = os.path.join(work, "part4")
 shutil.copytree(os.path.join(work, "bad4-exponent"), part4)
 with open(os.path.join(part4, "matrix.json")) as f:
     m = json.load(f)
+keep = {(0.25, 3.1e-12): 1, (0.25, 6.1e-11): 1, (0.2, 3.1e-12): 2, (0.2, 1.5e-11): 2}  # -> layer-rate factor
 for c in m["cells"]:
     v = c["values"]
-    if not (v["gamma"] == 0.25 and v["A"] == AS[0] and v["kappa"] in (3.1e-12, 6.1e-11)):
+    if not (v["A"] == AS[0] and (v["gamma"], v["kappa"]) in keep):
         c["status"] = "pending"
 with open(os.path.join(part4, "matrix.json"), "w") as f:
     json.dump(m, f)
-# the two completed cells get a bulk porosity whose rate goes as kappa0 (Eq. 21's -1e-3 (k / 6.1e-11))
-for k in (3.1e-12, 6.1e-11):
-    path = os.path.join(part4, "main", f"k{k}-G0.25-A{AS[0]}", "compaction.csv")
+for (g, k), fac in keep.items():
+    path = os.path.join(part4, "main", f"k{k}-G{g}-A{AS[0]}", "compaction.csv")
     with open(path, "w") as f:
-        f.write("t,phi,dphi_rel,phi_bulk\n")
+        f.write("t,phi,dphi_rel,phi_bulk,height\n")
         for i in range(121):
             t = 0.05 * i
-            phi = PHI0 - 1e-3 * (k / 6.1e-11) ** 0.5 * t
-            f.write(f"{t!r},{phi!r},{(phi - PHI0) / PHI0!r},{PHI0 - 1e-3 * k / 6.1e-11 * t!r}\n")
+            phi = PHI0 - fac * 1e-3 * (k / 6.1e-11) ** 0.5 * t
+            bulk = PHI0 - 1e-3 * k / 6.1e-11 * t
+            height = 0.28 - 1.2e-3 * k / 6.1e-11 * t * 0.28 / (1 - PHI0)
+            f.write(f"{t!r},{phi!r},{(phi - PHI0) / PHI0!r},{bulk!r},{height!r}\n")
 rows = claims("--fig3", F3, "--fig4", part4)
 out4 = subprocess.run([tool, "--fig3", F3, "--fig4", part4], capture_output=True, text=True).stdout
 for claim in ("Fig. 4: the rate scales with κ0", "Fig. 4: the rate at each κ0 is Eq. 21's",
               "Fig. 4: the curves of one κ0 collapse"):
     if not rows.get(claim, "").startswith("pending"):
         errors.append(f"Fig. 4 part way: '{claim}' is '{rows.get(claim)}', expected pending")
-want = f"so far at Γ 0.25 A {AS[0]}: exponent 0.50; bulk φ 1.00 over 2 κ0 (3.1e-12, 6.1e-11)"
+want = f"so far at Γ 0.25 A {AS[0]}: exponent 0.50; bulk φ 1.00; height 1.00 over 2 κ0 (3.1e-12, 6.1e-11)"
 if want not in out4:
     errors.append(f"Fig. 4 part way: the scaling row does not show '{want}'")
-r_k, p_k = 1e-3 * (3.1e-12 / 6.1e-11) ** 0.5, 1e-3 * 3.1e-12 / 6.1e-11
-want = f"κ0 3.1e-12 so far: {r_k:.2e} against {p_k:.2e} 1/s ({r_k / p_k:.2f}; bulk φ 1.00; 1 of 4 cells)"
+want = f"so far at Γ 0.2 A {AS[0]}: exponent 0.50; bulk φ 1.00; height 1.00 over 2 κ0 (3.1e-12, 1.5e-11)"
+if want not in out4:
+    errors.append(f"Fig. 4 part way: the scaling row does not show '{want}'")
+r_k, p_k = 1e-3 * (3.1e-12 / 6.1e-11) ** 0.5 * 1.5, 1e-3 * 3.1e-12 / 6.1e-11  # the mean of 1x and 2x
+want = (f"κ0 3.1e-12 so far: {r_k:.2e} against {p_k:.2e} 1/s ({r_k / p_k:.2f}; bulk φ 1.00; height 1.20; "
+        "2 of 4 cells)")
 if want not in out4:
     errors.append(f"Fig. 4 part way: the Eq. 21 row does not show '{want}'")
+if "κ0 3.1e-12 so far: 100 % (2 of 4 cells)" not in out4:
+    errors.append("Fig. 4 part way: the collapse row does not show κ0 3.1e-12's spread so far (100 %, 2 of 4 cells)")
+# every cell completed (the good data): the judged exponent, and beside it the other measures'
+good4 = subprocess.run([tool, "--fig3", F3, "--fig4", F4], capture_output=True, text=True).stdout
+if "exponent 1.00 over 5 κ0; beside it, bulk φ 1.00, height 1.00" not in good4:
+    errors.append("Fig. 4 completed: the scaling row does not show the bulk's and the height's exponents beside the judged one")
 # --insert fills a document's marked block; --check then passes, and fails once the data change
 doc = os.path.join(work, "doc.md")
 with open(doc, "w") as f:
