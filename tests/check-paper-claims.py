@@ -119,6 +119,8 @@ def fig4(folder, brk=""):
                 rate = -1e-3 * (k / 6.1e-11) ** (0.5 if brk == "exponent" else 1.0)
                 if brk == "collapse" and g == 0.25:
                     rate *= 1.3
+                if brk == "dilate" and k == 1.5e-11 and g == 0.2 and a == AS[0]:
+                    rate = 2e-4  # <phi> rises: the layer does not compact over the window
                 ts = [0.05 * i for i in range(121)]
                 phi = [PHI0 + rate * t for t in ts]
                 # the bulk porosity as the layer's; the height sinking at the speed that gives the
@@ -178,7 +180,8 @@ breaks3 = {"threshold": ["threshold Γc, HPP", "threshold Γc, DPP"], "hpp_linea
            "crossing": ["the front crosses the layer (Fig. 3"], "episode": ["episode ends at the probes' depths (Fig. 3"],
            "profile": ["P'(y) against Eq. 27 (Fig. 3"]}
 breaks4 = {"exponent": ["Fig. 4: the rate scales"], "collapse": ["Fig. 4: the curves of one κ0 collapse"],
-           "eq21_4": ["Fig. 4: the rate at each κ0"], "front4": ["front speed, Eq. 25 (Fig. 4"]}
+           "eq21_4": ["Fig. 4: the rate at each κ0"], "front4": ["front speed, Eq. 25 (Fig. 4"],
+           "dilate": ["Fig. 4: the rate scales", "Fig. 4: the curves of one κ0 collapse", "Fig. 4: the rate at each κ0"]}
 for brk, prefixes in list(breaks3.items()) + list(breaks4.items()):
     f3, f4 = F3, F4
     if brk in breaks3:
@@ -277,6 +280,27 @@ if want not in out4:
     errors.append(f"Fig. 4 part way: the Eq. 21 row does not show '{want}'")
 if "κ0 3.1e-12 so far: 100 % (2 of 4 cells)" not in out4:
     errors.append("Fig. 4 part way: the collapse row does not show κ0 3.1e-12's spread so far (100 %, 2 of 4 cells)")
+# part way with a cell that dilates (kappa0 1.5e-11, Gamma 0.2 of the 'dilate' folder, with the
+# others of its kappa0 pending): named, its kappa0 has no figure so far, the exponents leave it out
+partd = os.path.join(work, "part4-dilate")
+shutil.copytree(os.path.join(work, "bad4-dilate"), partd)
+with open(os.path.join(partd, "matrix.json")) as f:
+    m = json.load(f)
+for c in m["cells"]:
+    v = c["values"]
+    if v["kappa"] == 1.5e-11 and not (v["gamma"] == 0.2 and v["A"] == AS[0]):
+        c["status"] = "pending"
+with open(os.path.join(partd, "matrix.json"), "w") as f:
+    json.dump(m, f)
+outd = subprocess.run([tool, "--fig3", F3, "--fig4", partd], capture_output=True, text=True).stdout
+rows = claims("--fig3", F3, "--fig4", partd)
+want = f"κ0 1.5e-11 so far: Γ 0.2 A {AS[0]} does not compact over [0.5, 2.5] s (d⟨φ⟩/dt +2.00e-04 1/s)"
+if want not in outd:
+    errors.append(f"Fig. 4 part way, a dilating cell: no '{want}'")
+if f"so far at Γ 0.2 A {AS[0]}: exponent 1.00; bulk φ 1.00; height 1.00 over 4 κ0 (3.1e-12, 6.1e-12, 3.05e-11, 6.1e-11)" not in outd:
+    errors.append("Fig. 4 part way, a dilating cell: the exponent at Γ 0.2 does not leave it out")
+if not rows.get("Fig. 4: the rate scales with κ0", "").startswith("pending"):
+    errors.append(f"Fig. 4 part way, a dilating cell: the scaling is '{rows.get('Fig. 4: the rate scales with κ0')}', expected pending")
 # every cell completed (the good data): the judged exponent, and beside it the other measures'
 good4 = subprocess.run([tool, "--fig3", F3, "--fig4", F4], capture_output=True, text=True).stdout
 if "exponent 1.00 over 5 κ0; beside it, bulk φ 1.00, height 1.00" not in good4:
