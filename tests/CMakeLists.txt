@@ -23,6 +23,7 @@ target_compile_definitions(liquefy_tests PRIVATE
   LIQUEFY_CLI="$<TARGET_FILE:liquefy>")
 add_dependencies(liquefy_tests liquefy test_plugin_bad_abi test_plugin_no_manifest test_plugin_throwing
                  test_plugin_crashing)
+target_include_directories(liquefy_tests PRIVATE ${PROJECT_SOURCE_DIR}/plugins/solid/dem2d)  # thread_choice.hpp
 set_target_properties(liquefy_tests PROPERTIES BUILD_RPATH "$ORIGIN/../lib")
 catch_discover_tests(liquefy_tests WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
 

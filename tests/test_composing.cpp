@@ -3,6 +3,8 @@
 // version, and --quiet keeping the run's log.
 #include <catch2/catch.hpp>
 
+#include <thread>
+
 #include "support.hpp"
 
 using namespace liquefy::test;
@@ -160,4 +162,27 @@ TEST_CASE("check's wall-time estimate is measured on this machine, unless the be
   auto bad = cli("check " + demo + " --calibrate -1");
   CHECK(bad.status == 1);
   CHECK(bad.out.find("--calibrate: expected 0 to 3600 seconds") != std::string::npos);
+}
+
+TEST_CASE("check's calibration leaves out the solid's settling steps, or says it could not",
+          "[composing][estimate]") {
+  // The paper layer (2 240 free grains): `threads = auto` makes a team of two on two CPUs, whose
+  // thread choice settles after 2 176 steps (ThreadChoice::settling_steps). A budget of 0.02 s
+  // cannot reach them (that would take 1.5e5 steps/s, 3.5e8 particle-steps/s), and check says
+  // the timing includes them; one thread has nothing to settle.
+  if (std::thread::hardware_concurrency() < 2) {
+    WARN("one CPU: auto makes no team here, nothing settles");
+    return;
+  }
+  const std::string paper = std::string(LIQUEFY_SOURCE_DIR) + "/scenarios/paper-dpp-gamma0.25.ini";
+  const std::string note = "the solid's first 2176 steps (its thread choice) outlast the warm-up";
+  auto short_auto = cli("check " + paper + " --calibrate 0.02");
+  INFO(short_auto.out);
+  REQUIRE(short_auto.status == 0);
+  CHECK(short_auto.out.find(note) != std::string::npos);
+  auto one = cli("check " + paper + " --calibrate 0.02 --set solid.threads=1");
+  INFO(one.out);
+  REQUIRE(one.status == 0);
+  CHECK(one.out.find("calibrated on this machine (") != std::string::npos);
+  CHECK(one.out.find("outlast the warm-up") == std::string::npos);
 }

@@ -1,10 +1,13 @@
 // Time integration and contact bookkeeping of dem2d.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <random>
 #include <thread>
+#include <vector>
 
 #include "support.hpp"
+#include "thread_choice.hpp"
 
 using namespace liquefy;
 using namespace liquefy::test;
@@ -275,8 +278,8 @@ TEST_CASE("[solid] threads: a number or auto, anything else refused by name", "[
 
 TEST_CASE("threads = auto: switching between one thread and the team keeps the bits", "[dem][threads]") {
   // 2100 free grains: auto gives a team of two on a machine with two CPUs, and its timing trial
-  // (steps 1024-2175, then every 50 000) runs the team, then one thread, then the faster: every switch
-  // must leave the trajectory as one thread computes it.
+  // (steps 1024-2175, then every 50 000) runs one thread, then the team, then the faster: every
+  // switch must leave the trajectory as one thread computes it.
   auto run = [](const std::string& threads) {
     DemRig rig("linear-spring-dashpot", {{"kn", "1e5"}, {"ks", "2.64e5"}, {"gamma", "200"}},
                {{"threads", threads}, {"skin", "2e-4"}});
@@ -300,4 +303,93 @@ TEST_CASE("threads = auto: switching between one thread and the team keeps the b
   if (std::thread::hardware_concurrency() < 2)
     WARN("one CPU: auto makes no team here, so this test compares one thread with itself");
   check_same_state(run("auto"), run("1"));
+}
+
+namespace {
+
+// Drives a ThreadChoice over `steps` steps on a made-up clock: a step costs cost(threads, step)
+// seconds of the solid's time. Returns the thread count of each step and the total time.
+struct Driven {
+  std::vector<int> threads;
+  double time = 0;
+  long cut_short = 0;
+};
+template <class Cost>
+Driven drive(ThreadChoice c, long steps, Cost cost) {
+  Driven d;
+  for (long k = 0; k < steps; ++k) {
+    const int nt = c.before_step(d.time);
+    d.threads.push_back(nt);
+    d.time += cost(nt, k);
+  }
+  d.cut_short = c.trials_cut_short();
+  return d;
+}
+long count(const std::vector<int>& v, long from, long to, int nt) {
+  return std::count(v.begin() + from, v.begin() + to, nt);
+}
+
+}  // namespace
+
+TEST_CASE("threads = auto: the schedule keeps the faster count and bounds a losing team's cost",
+          "[dem][threads]") {
+  using C = ThreadChoice;
+  const long first = C::kFirstTrial, phase = C::kPhase, end = first + 2 * phase;
+  REQUIRE(end == 2176);
+  REQUIRE(C(2, true).settling_steps() == end);
+  REQUIRE(C(1, true).settling_steps() == 0);
+
+  SECTION("a team that pays is kept, after one thread, then the team, each for a whole phase") {
+    auto d = drive(C(2, true), end + 1000, [](int nt, long) { return nt == 2 ? 0.6 : 1.0; });
+    CHECK(count(d.threads, 0, first, 2) == first);                   // the team from the start
+    CHECK(count(d.threads, first, first + phase, 1) == phase);       // one thread's phase
+    CHECK(count(d.threads, first + phase, end, 2) == phase);         // the team's, whole
+    CHECK(count(d.threads, end, end + 1000, 2) == 1000);             // kept
+    CHECK(d.cut_short == 0);
+  }
+  SECTION("a team that does not pay by a little loses at the end of its phase") {
+    auto d = drive(C(2, true), end + 1000, [](int nt, long) { return nt == 2 ? 1.05 : 1.0; });
+    CHECK(count(d.threads, first + phase, end, 2) > phase - 40);  // (cut within its last steps)
+    CHECK(count(d.threads, end, end + 1000, 1) == 1000);
+  }
+  SECTION("a team settling slowly but faster once settled is kept (no cut while it settles)") {
+    // settling at 1.5x one thread (480 of one thread's 576), then 0.9x
+    auto d = drive(C(2, true), end + 100, [&](int nt, long k) {
+      if (nt == 1) return 1.0;
+      return k < first + phase + C::kSettle ? 1.5 : 0.9;
+    });
+    CHECK(d.cut_short == 0);
+    CHECK(count(d.threads, end, end + 100, 2) == 100);
+  }
+  SECTION("a team ten times slower (threads waiting for busy cores) is cut short") {
+    auto cost = [](int nt, long) { return nt == 2 ? 10.0 : 1.0; };
+    auto d = drive(C(2, false), end + 1000, cost);
+    CHECK(count(d.threads, 0, first, 1) == first);  // started on one thread: no slow start
+    const long team_steps = count(d.threads, first, end, 2);
+    CHECK(d.cut_short == 1);
+    // its settling may take kSettleLimit x one thread's phase: 1152 of 5760 s for the whole phase
+    CHECK(team_steps == static_cast<long>(C::kSettleLimit * phase / 10.0) + 1);
+    CHECK(count(d.threads, end, end + 1000, 1) == 1000);
+    // the cost beyond one thread's: the 116 team steps, at most kSettleLimit x one thread's
+    // phase (and a step), where the whole team phase would have added 5 184 s
+    CHECK(d.time - (end + 1000) <= C::kSettleLimit * phase + 10.0);
+  }
+  SECTION("a team cut in its timed steps, then retried 50 000 steps on, and kept when it pays") {
+    // 1x while settling, 2x once timed until step 30 000, then 0.5x (the other run ended)
+    auto d = drive(C(2, true), first + C::kRetrial + 2 * phase + 10, [&](int nt, long k) {
+      if (nt == 1) return 1.0;
+      return k < 30000 ? (k < first + phase + C::kSettle ? 1.0 : 2.0) : 0.5;
+    });
+    CHECK(d.cut_short == 1);
+    const long timed = count(d.threads, first + phase + C::kSettle, end, 2);
+    CHECK(timed == C::kTrial / 2 + 1);  // lost once it spent one thread's 256 steps' time
+    CHECK(count(d.threads, end, first + C::kRetrial, 1) == first + C::kRetrial - end);
+    const long retry = first + C::kRetrial;
+    CHECK(count(d.threads, retry, retry + phase, 1) == phase);
+    CHECK(count(d.threads, retry + 2 * phase, retry + 2 * phase + 10, 2) == 10);
+  }
+  SECTION("a team of one is never switched") {
+    auto d = drive(C(1, true), end + 10, [](int, long) { return 1.0; });
+    CHECK(count(d.threads, 0, end + 10, 1) == end + 10);
+  }
 }

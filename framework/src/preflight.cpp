@@ -247,7 +247,8 @@ std::string check_report(const Simulation::Impl& I, const CheckFigures& F) {
     o << "estimated wall  " << format_hms(F.estimated_wall_s) << " + initialisation "
       << F.init_wall_s << " s, calibrated on this machine (" << F.calibration_steps
       << " steps in " << F.calibration_wall_s << " s: " << F.estimated_rate
-      << " particle-steps/s, fluid and driver included, diagnostics not)\n";
+      << " particle-steps/s, fluid and driver included, diagnostics not)"
+      << (F.calibration_note.empty() ? "" : "; " + F.calibration_note) << "\n";
   else
     o << "estimated wall  " << format_hms(F.estimated_wall_s) << " on one thread (at "
       << F.estimated_rate << " particle-steps/s, excluding initialisation)"

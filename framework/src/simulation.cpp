@@ -111,11 +111,20 @@ void Simulation::calibrate(double budget_s) {
     F.init_wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
     // The first 30 % of the budget is a warm-up, not timed: the first steps of a loaded bed run
     // faster than the rest (measured on the paper layer: 4.5e7 particle-steps/s in the first
-    // wall second, 3.8e7 after).
+    // wall second, 3.8e7 after). It lasts at least the solid's settling steps (dem2d choosing
+    // its threads: a team beside other runs is several times slower than the one thread it
+    // keeps), up to 70 % of the budget.
+    const long long settling = I.solid->settling_steps();
     long long n = 0;
     const auto t_warm = Clock::now();
-    while (n < F.steps && std::chrono::duration<double>(Clock::now() - t_warm).count() < 0.3 * budget_s)
+    for (;;) {
+      const double warm = std::chrono::duration<double>(Clock::now() - t_warm).count();
+      if (n >= F.steps || warm >= 0.7 * budget_s || (warm >= 0.3 * budget_s && n >= settling)) break;
       for (int k = 0; k < 64 && n < F.steps; ++k, ++n) stepper.step();
+    }
+    if (n < settling && n < F.steps)
+      F.calibration_note = "the solid's first " + std::to_string(settling) + " steps (its thread choice) outlast " +
+                           "the warm-up: timed with them; a longer --calibrate leaves them out";
     const long long n0 = n;
     const auto t1 = Clock::now();
     double wall = 0;

@@ -18,7 +18,7 @@ class logger;
 
 namespace liquefy {
 
-inline constexpr int kAbiVersion = 10;
+inline constexpr int kAbiVersion = 11;
 
 enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
 

@@ -100,6 +100,9 @@ class SolidModel : public Plugin {
     second_half(w, dt);
   }
   virtual SolidStats stats() const = 0;
+  // Steps from the run's start whose cost is not yet the run's (a solid still choosing its
+  // threads by timing them, say): `liquefy check` does not time them when it calibrates.
+  virtual long long settling_steps() const { return 0; }
   // The touching pairs of the last force evaluation (one batch per thread).
   virtual const std::vector<ContactBatch>& contacts() const = 0;
   // The largest step at which the integrator is stable on the linear mode x'' = -omega^2 x - c x'

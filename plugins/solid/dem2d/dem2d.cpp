@@ -27,6 +27,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <exception>
 #include <limits>
 #include <memory>
@@ -37,6 +38,7 @@
 #include "liquefy/error.hpp"
 #include "liquefy/plugin.hpp"
 #include "team.hpp"
+#include "thread_choice.hpp"
 
 #ifdef __linux__
 #include <sched.h>
@@ -115,6 +117,22 @@ int available_cpus() {
 int auto_threads(std::size_t free_grains) {
   const auto by_size = static_cast<int>(std::max<std::size_t>(1, free_grains / kGrainsPerThread));
   return std::max(1, std::min(available_cpus(), by_size));
+}
+
+// Runnable threads on the machine now besides the caller (/proc/stat's procs_running, which
+// counts the caller); 0 where it cannot be read.
+int others_running() {
+#ifdef __linux__
+  if (std::FILE* f = std::fopen("/proc/stat", "r")) {
+    char line[256];
+    int n = 0;
+    while (std::fgets(line, sizeof line, f))
+      if (std::sscanf(line, "procs_running %d", &n) == 1) break;
+    std::fclose(f);
+    return std::max(0, n - 1);
+  }
+#endif
+  return 0;
 }
 
 // The kick (and drift) of grains [g0, g1): straight-line code over arrays that GCC vectorises.
@@ -236,6 +254,12 @@ class Dem2d final : public SolidModel {
     team_size_ = threads_ > 0 ? threads_ : auto_threads(w.count(GrainKind::Free));
     nt_ = team_size_;
     adaptive_ = threads_ == 0 && team_size_ > 1;
+    // `auto` starts with the team only where the CPUs are free: beside other runs a team waits
+    // for cores they hold (3x slower than one thread, measured beside two matrix cells); the
+    // trials at step 1 024 and every 50 000 steps after correct a wrong start either way.
+    choice_ = ThreadChoice(adaptive_ ? team_size_ : 1,
+                           adaptive_ && available_cpus() - others_running() >= team_size_);
+    if (adaptive_) nt_ = choice_.threads();
     batches_.assign(static_cast<std::size_t>(team_size_), ContactBatch{});
     if (team_size_ > 1) team_ = std::make_unique<Team>(team_size_, available_cpus());
     share_slots_.assign(static_cast<std::size_t>(team_size_), 1.0 / team_size_);
@@ -351,6 +375,7 @@ class Dem2d final : public SolidModel {
     return s;
   }
   const std::vector<ContactBatch>& contacts() const override { return batches_; }
+  long long settling_steps() const override { return adaptive_ ? choice_.settling_steps() : 0; }
 
   // Velocity Verlet on x'' = -w^2 x - c v, the dashpot seeing the half step's velocity (or the
   // extrapolated one): a linear map of (x, v, a_prev) per step; the largest step whose spectral
@@ -606,28 +631,10 @@ class Dem2d final : public SolidModel {
     }
   }
 
-  // `threads = auto`: results do not depend on the thread count, so the count may follow the
-  // machine. The team runs the first kFirstTrial steps (its shares converge); then every
-  // kRetrial steps, kTrial steps with the team and kTrial with one thread are
-  // timed (the solid's own time, after kSettle steps of each) and the faster one kept: a second
-  // thread that does not pay (a small bed, a busy or slower second core) is dropped, and taken
-  // back when it pays again. The trial costs at most 2 (kSettle + kTrial) of kRetrial steps.
+  // `threads = auto`: the schedule of thread_choice.hpp, on the solid's own time.
   void adapt() {
-    if (!adaptive_) return;
-    const long step = adapt_step_++;
-    if (step < kFirstTrial) return;  // the team from the start, balancing itself
-    const long s = (step - kFirstTrial) % kRetrial;
-    const double now = stats_.time_forces + stats_.time_integrate;
-    if (s == 0) nt_ = team_size_;
-    else if (s == kSettle) adapt_mark_ = now;
-    else if (s == kSettle + kTrial) {
-      adapt_multi_ = now - adapt_mark_;
-      nt_ = 1;
-    } else if (s == 2 * kSettle + kTrial) adapt_mark_ = now;
-    else if (s == 2 * (kSettle + kTrial)) nt_ = adapt_multi_ < now - adapt_mark_ ? team_size_ : 1;
+    if (adaptive_) nt_ = choice_.before_step(stats_.time_forces + stats_.time_integrate);
   }
-  static constexpr long kFirstTrial = 1024;  // 16 rebalances before the first timing
-  static constexpr long kSettle = 320, kTrial = 256, kRetrial = 50000;  // settle: 5 rebalances
   static constexpr double kMaxCellRows = 1e6;
 
   // Per-thread ranges from the threads' shares of the work, one share for the slot phase
@@ -862,8 +869,7 @@ class Dem2d final : public SolidModel {
   int team_size_ = 1;   // threads available to the loops
   int nt_ = 1;          // in use now: team_size_ or 1
   bool adaptive_ = false;  // automatic: choose between 1 and team_size_ by measuring
-  long adapt_step_ = 0;
-  double adapt_mark_ = 0, adapt_multi_ = 0;
+  ThreadChoice choice_{1, false};
   bool sort_;
   bool extrapolate_;
   std::vector<double> dvx_, dvy_;  // the last half kick per grain (extrapolated damping velocity)
