@@ -3,7 +3,7 @@
 // version, and --quiet keeping the run's log.
 #include <catch2/catch.hpp>
 
-#include <thread>
+#include <sched.h>
 
 #include "support.hpp"
 
@@ -170,7 +170,8 @@ TEST_CASE("check's calibration leaves out the solid's settling steps, or says it
   // thread choice settles after 2 176 steps (ThreadChoice::settling_steps). A budget of 0.02 s
   // cannot reach them (that would take 1.5e5 steps/s, 3.5e8 particle-steps/s), and check says
   // the timing includes them; one thread has nothing to settle.
-  if (std::thread::hardware_concurrency() < 2) {
+  cpu_set_t set;  // (dem2d sizes its team from the affinity mask, not the host's CPUs)
+  if (sched_getaffinity(0, sizeof set, &set) != 0 || CPU_COUNT(&set) < 2) {
     WARN("one CPU: auto makes no team here, nothing settles");
     return;
   }

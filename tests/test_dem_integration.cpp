@@ -350,7 +350,14 @@ TEST_CASE("threads = auto: the schedule keeps the faster count and bounds a losi
   SECTION("a team that does not pay by a little loses at the end of its phase") {
     auto d = drive(C(2, true), end + 1000, [](int nt, long) { return nt == 2 ? 1.05 : 1.0; });
     CHECK(count(d.threads, first + phase, end, 2) > phase - 40);  // (cut within its last steps)
+    CHECK(d.cut_short == 1);
     CHECK(count(d.threads, end, end + 1000, 1) == 1000);
+  }
+  SECTION("a tie keeps one thread (the same speed for fewer cores)") {
+    auto d = drive(C(2, true), end + 10, [](int, long) { return 1.0; });
+    CHECK(d.cut_short == 0);
+    CHECK(count(d.threads, first + phase, end, 2) == phase);
+    CHECK(count(d.threads, end, end + 10, 1) == 10);
   }
   SECTION("a team settling slowly but faster once settled is kept (no cut while it settles)") {
     // settling at 1.5x one thread (480 of one thread's 576), then 0.9x
@@ -392,4 +399,19 @@ TEST_CASE("threads = auto: the schedule keeps the faster count and bounds a losi
     auto d = drive(C(1, true), end + 10, [](int, long) { return 1.0; });
     CHECK(count(d.threads, 0, end + 10, 1) == end + 10);
   }
+}
+
+TEST_CASE("threads = auto: the team starts only where the host leaves it free CPUs", "[dem][threads]") {
+  CHECK(procs_running("cpu  1 2 3\nintr 5 6\nprocs_running 3\nprocs_blocked 0\n") == 3);
+  CHECK(procs_running("procs_running 12") == 12);                 // the last line, no newline
+  CHECK(procs_running("cpu 1\nprocs_blocked 0\n") == -1);        // missing
+  CHECK(procs_running("procs_running \n") == -1);                 // malformed
+  CHECK(procs_running("procs_running x1\n") == -1);
+  CHECK(procs_running("xprocs_running 4\n") == -1);               // not at a line's start
+  CHECK(procs_running("") == -1);
+  CHECK(start_with_team(2, 1, 2));    // only the caller runs: both CPUs free
+  CHECK(!start_with_team(2, 2, 2));   // one other run: one CPU left
+  CHECK(!start_with_team(2, 3, 2));   // two matrix cells beside it
+  CHECK(start_with_team(64, 40, 2));  // a big host, partly busy
+  CHECK(start_with_team(2, -1, 2));   // unknown: free
 }

@@ -113,22 +113,25 @@ void Simulation::calibrate(double budget_s) {
     // faster than the rest (measured on the paper layer: 4.5e7 particle-steps/s in the first
     // wall second, 3.8e7 after). It lasts at least the solid's settling steps (dem2d choosing
     // its threads: a team beside other runs is several times slower than the one thread it
-    // keeps), up to 70 % of the budget.
+    // keeps), up to 70 % of the budget or half the run's steps; the timing takes the rest of
+    // the budget (at least 30 %).
     const long long settling = I.solid->settling_steps();
     long long n = 0;
     const auto t_warm = Clock::now();
+    double warm = 0;
     for (;;) {
-      const double warm = std::chrono::duration<double>(Clock::now() - t_warm).count();
-      if (n >= F.steps || warm >= 0.7 * budget_s || (warm >= 0.3 * budget_s && n >= settling)) break;
+      warm = std::chrono::duration<double>(Clock::now() - t_warm).count();
+      if (2 * n >= F.steps || warm >= 0.7 * budget_s || (warm >= 0.3 * budget_s && n >= settling)) break;
       for (int k = 0; k < 64 && n < F.steps; ++k, ++n) stepper.step();
     }
-    if (n < settling && n < F.steps)
+    if (n < settling && settling < F.steps)
       F.calibration_note = "the solid's first " + std::to_string(settling) + " steps (its thread choice) outlast " +
                            "the warm-up: timed with them; a longer --calibrate leaves them out";
     const long long n0 = n;
+    const double timing_s = std::max(0.3, 1.0 - warm / budget_s) * budget_s;
     const auto t1 = Clock::now();
     double wall = 0;
-    while (n < F.steps && wall < 0.7 * budget_s) {
+    while (n < F.steps && wall < timing_s) {
       for (int k = 0; k < 64 && n < F.steps; ++k, ++n) stepper.step();
       wall = std::chrono::duration<double>(Clock::now() - t1).count();
     }

@@ -27,12 +27,13 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <exception>
+#include <fstream>
 #include <limits>
 #include <memory>
 #include <mutex>
 #include <numeric>
+#include <sstream>
 #include <thread>
 
 #include "liquefy/error.hpp"
@@ -42,6 +43,7 @@
 
 #ifdef __linux__
 #include <sched.h>
+#include <unistd.h>
 #endif
 
 namespace liquefy {
@@ -119,20 +121,20 @@ int auto_threads(std::size_t free_grains) {
   return std::max(1, std::min(available_cpus(), by_size));
 }
 
-// Runnable threads on the machine now besides the caller (/proc/stat's procs_running, which
-// counts the caller); 0 where it cannot be read.
-int others_running() {
+// /proc/stat's procs_running now (-1 where it cannot be read), and the host's online CPUs.
+int procs_running_now() {
+  std::ifstream in("/proc/stat");
+  if (!in) return -1;
+  std::ostringstream text;
+  text << in.rdbuf();
+  return procs_running(text.str());
+}
+int host_cpus() {
 #ifdef __linux__
-  if (std::FILE* f = std::fopen("/proc/stat", "r")) {
-    char line[256];
-    int n = 0;
-    while (std::fgets(line, sizeof line, f))
-      if (std::sscanf(line, "procs_running %d", &n) == 1) break;
-    std::fclose(f);
-    return std::max(0, n - 1);
-  }
+  const long n = sysconf(_SC_NPROCESSORS_ONLN);
+  if (n > 0) return static_cast<int>(n);
 #endif
-  return 0;
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
 // The kick (and drift) of grains [g0, g1): straight-line code over arrays that GCC vectorises.
@@ -258,7 +260,7 @@ class Dem2d final : public SolidModel {
     // for cores they hold (3x slower than one thread, measured beside two matrix cells); the
     // trials at step 1 024 and every 50 000 steps after correct a wrong start either way.
     choice_ = ThreadChoice(adaptive_ ? team_size_ : 1,
-                           adaptive_ && available_cpus() - others_running() >= team_size_);
+                           adaptive_ && start_with_team(host_cpus(), procs_running_now(), team_size_));
     if (adaptive_) nt_ = choice_.threads();
     batches_.assign(static_cast<std::size_t>(team_size_), ContactBatch{});
     if (team_size_ > 1) team_ = std::make_unique<Team>(team_size_, available_cpus());

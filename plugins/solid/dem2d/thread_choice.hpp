@@ -14,6 +14,8 @@
 // than one thread (3x measured beside two other runs on the 2-core machine), so this bounds a
 // trial's cost to about 3.4x the one-thread cost of its 576 steps, whatever the team's.
 #include <algorithm>
+#include <cstdlib>
+#include <string_view>
 
 namespace liquefy {
 
@@ -84,5 +86,37 @@ class ThreadChoice {
     ++cut_short_;
   }
 };
+
+// The runnable threads /proc/stat's text names (`procs_running N`, which counts the reader
+// itself); -1 when the line is missing or malformed.
+inline int procs_running(std::string_view stat) {
+  constexpr std::string_view key = "procs_running ";
+  for (std::size_t at = 0; at < stat.size();) {
+    const std::size_t end = std::min(stat.find('\n', at), stat.size());
+    const std::string_view line = stat.substr(at, end - at);
+    if (line.substr(0, key.size()) == key) {
+      int n = 0;
+      std::size_t k = key.size();
+      if (k == line.size()) return -1;
+      for (; k < line.size(); ++k) {
+        if (line[k] < '0' || line[k] > '9' || n > 1000000) return -1;
+        n = 10 * n + (line[k] - '0');
+      }
+      return n;
+    }
+    at = end + 1;
+  }
+  return -1;
+}
+
+// Whether `auto` starts with its team of `team` threads: only when the host's online CPUs,
+// less the threads other than the caller that are runnable now (procs_running - 1), leave the
+// team a CPU each. Host-wide on both sides: a process confined to some CPUs (Slurm, taskset)
+// whose CPUs are idle while the others are busy still finds them free. An unknown count
+// (procs_running < 0) counts as free.
+inline bool start_with_team(int host_cpus, int procs_running_now, int team) {
+  if (procs_running_now < 0) return true;
+  return host_cpus - std::max(0, procs_running_now - 1) >= team;
+}
 
 }  // namespace liquefy
