@@ -305,6 +305,18 @@ if not rows.get("Fig. 4: the rate scales with κ0", "").startswith("pending"):
 good4 = subprocess.run([tool, "--fig3", F3, "--fig4", F4], capture_output=True, text=True).stdout
 if "exponent 1.00 over 5 κ0; beside it, bulk φ 1.00, height 1.00" not in good4:
     errors.append("Fig. 4 completed: the scaling row does not show the bulk's and the height's exponents beside the judged one")
+# every cell completed, one of them dilating (the 'dilate' folder): the scaling fails, and beside
+# it, unjudged, the exponent over the kappa0 whose cells all compact and at each Gamma and A
+dil = subprocess.run([tool, "--fig3", F3, "--fig4", os.path.join(work, "bad4-dilate")],
+                     capture_output=True, text=True).stdout
+for want in ["unjudged, over the 4 κ0 whose cells all compact (3.1e-12, 6.1e-12, 3.05e-11, 6.1e-11): "
+             "exponent 1.00 (bulk φ 1.00, height 1.00)",
+             f"at Γ 0.2 A {AS[0]}: exponent 1.00; bulk φ 1.00; height 1.00 over 4 κ0 (3.1e-12, 6.1e-12, 3.05e-11, 6.1e-11)",
+             f"at Γ 0.25 A {AS[1]}: exponent 1.00; bulk φ 1.00; height 1.00 over 5 κ0"]:
+    if want not in dil:
+        errors.append(f"Fig. 4 completed with a dilating cell: no '{want}'")
+if "so far at" in dil:
+    errors.append("Fig. 4 completed with a dilating cell: an exponent still says 'so far'")
 # --insert fills a document's marked block; --check then passes, and fails once the data change
 doc = os.path.join(work, "doc.md")
 with open(doc, "w") as f:
