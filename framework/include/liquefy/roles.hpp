@@ -101,7 +101,8 @@ class SolidModel : public Plugin {
   }
   virtual SolidStats stats() const = 0;
   // Steps from the run's start whose cost is not yet the run's (a solid still choosing its
-  // threads by timing them, say): `liquefy check` does not time them when it calibrates.
+  // threads by timing them, say): `liquefy check`'s calibration warms up through them before it
+  // times, where its budget allows (and says when it does not).
   virtual long long settling_steps() const { return 0; }
   // The touching pairs of the last force evaluation (one batch per thread).
   virtual const std::vector<ContactBatch>& contacts() const = 0;

@@ -14,7 +14,6 @@
 // than one thread (3x measured beside two other runs on the 2-core machine), so this bounds a
 // trial's cost to about 3.4x the one-thread cost of its 576 steps, whatever the team's.
 #include <algorithm>
-#include <cstdlib>
 #include <string_view>
 
 namespace liquefy {
@@ -25,8 +24,9 @@ class ThreadChoice {
   static constexpr long kSettle = 320, kTrial = 256, kRetrial = 50000;  // settle: 5 rebalances
   static constexpr long kPhase = kSettle + kTrial;                // one candidate's steps
   // The team's settling may take this many times one thread's whole phase before it has lost
-  // (settling is slower than the settled team: its shares still converge; a team balanced from
-  // 50/50 on cores of which one runs at 45 % of the other takes 1.6x its settled time).
+  // (settling is slower than the settled team: its shares still converge; by arithmetic, a team
+  // split 50/50 over cores of which one runs at 45 % of the other's speed takes 1.6x the time of
+  // its balanced split).
   static constexpr double kSettleLimit = 2.0;
 
   // team: the team's size (>= 1; 1 makes the schedule a no-op); start_team: whether the first
@@ -65,11 +65,10 @@ class ThreadChoice {
   }
 
   int threads() const { return nt_; }
-  int team() const { return team_; }
   // Steps after which the count no longer changes until the next trial (the first trial's end):
   // the cost of a step before it is not that of the run (check's calibration skips them).
   long settling_steps() const { return team_ > 1 ? kFirstTrial + 2 * kPhase : 0; }
-  // Trials the team lost before their end (for the suite and the log).
+  // Trials the team lost before their end (for the suite).
   long trials_cut_short() const { return cut_short_; }
 
  private:
