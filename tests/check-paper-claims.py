@@ -305,6 +305,19 @@ if not rows.get("Fig. 4: the rate scales with κ0", "").startswith("pending"):
 good4 = subprocess.run([tool, "--fig3", F3, "--fig4", F4], capture_output=True, text=True).stdout
 if "exponent 1.00 over 5 κ0; beside it, bulk φ 1.00, height 1.00" not in good4:
     errors.append("Fig. 4 completed: the scaling row does not show the bulk's and the height's exponents beside the judged one")
+# every cell completed, one cell's surface rising (its phi and bulk still falling): the height's
+# exponent is left out, not fitted through a mean pulled towards 0
+rise = os.path.join(work, "good4-rising-surface")
+shutil.copytree(F4, rise)
+path = os.path.join(rise, "main", f"k1.5e-11-G0.2-A{AS[0]}", "compaction.csv")
+with open(path, "w") as f:
+    f.write("t,phi,dphi_rel,phi_bulk,height\n")
+    for i in range(121):
+        t, r = 0.05 * i, -1e-3 * 1.5e-11 / 6.1e-11
+        f.write(f"{t!r},{PHI0 + r * t!r},{r * t / PHI0!r},{PHI0 + r * t!r},{0.28 + 1e-5 * t!r}\n")
+risen = subprocess.run([tool, "--fig3", F3, "--fig4", rise], capture_output=True, text=True).stdout
+if "exponent 1.00 over 5 κ0; beside it, bulk φ 1.00 |" not in risen:
+    errors.append("Fig. 4 completed, a rising surface: the scaling row should show the bulk's exponent and not the height's")
 # every cell completed, one of them dilating (the 'dilate' folder): the scaling fails, and beside
 # it, unjudged, the exponent over the kappa0 whose cells all compact and at each Gamma and A
 dil = subprocess.run([tool, "--fig3", F3, "--fig4", os.path.join(work, "bad4-dilate")],
