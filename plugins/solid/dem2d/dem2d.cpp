@@ -25,6 +25,7 @@
 // damping_velocity.
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -290,10 +291,12 @@ class Dem2d final : public SolidModel {
 
   // One thread: gather, the law's batch call, and a push of each contact's force onto its two
   // grains in list order. Several threads: each gathers and computes its share of the list
-  // (contiguous slots), writes its contacts' forces into per-slot arrays, and after one barrier
-  // each thread pulls, for its own grains, the forces of their list slots in slot order — the
-  // same additions in the same order as the one-thread push, so the result does not depend on
-  // the thread count (bit for bit), and no thread needs a full-size force buffer.
+  // (contiguous slots) and pushes the forces onto the grains whose slots all lie in its share
+  // (local grains: most of them); the forces of the slots of other grains go into per-slot
+  // arrays, and after one barrier each thread pulls, for those of its grains, the forces of their
+  // slots in slot order. Either way a grain's force is the same additions in the same order as
+  // the one-thread push, so the result does not depend on the thread count (bit for bit), and no
+  // thread needs a full-size force buffer.
   void compute_forces(World& w, double dt) override {
     auto t0 = Clock::now();
     bool moved = moved_;
@@ -320,6 +323,11 @@ class Dem2d final : public SolidModel {
     } else {
       rebalance();
       if (!slots_clean_) clear_slots();
+      if (!forces_zeroed_) {  // (local grains are added to in place)
+        std::fill(w.fx.begin(), w.fx.end(), 0.0);
+        std::fill(w.fy.begin(), w.fy.end(), 0.0);
+        std::fill(w.tq.begin(), w.tq.end(), 0.0);
+      }
       std::exception_ptr failed;  // a law that throws on one thread must not leave the other at the barrier
       std::mutex failed_mutex;
       team_->run([&](int ti) {
@@ -329,7 +337,7 @@ class Dem2d final : public SolidModel {
         auto t_start = Clock::now();
         try {
           contacts_of(w, b, k0, k1, dt, friction);
-          to_slots(b, t);
+          push_and_slots(w, b, t);
         } catch (...) {
           std::lock_guard<std::mutex> lock(failed_mutex);
           if (!failed) failed = std::current_exception();
@@ -338,7 +346,7 @@ class Dem2d final : public SolidModel {
         team_->barrier();
         t_start = Clock::now();
         if (!failed) {
-          pull(w, grain_split_[t], grain_split_[t + 1]);
+          pull(w, t);
           if (fused_kick_) kick<false, false>(w, dt, grain_split_[t], grain_split_[t + 1]);
         }
         busy_[t].grains += seconds_since(t_start);
@@ -556,14 +564,20 @@ class Dem2d final : public SolidModel {
       }
   }
 
-  // The batch's forces by list slot (0 for the slots of [k0, k1) that do not touch).
-  // Slots that held a contact at the last evaluation (those of this thread's range) are reset
-  // first: resetting only them, not the whole range, halves the stores (a slot touches in ~45 %
-  // of the list). A rebuild or a new split resets every slot once (clear_slots).
-  void to_slots(const ContactBatch& b, std::size_t t) {
+  // Several threads: thread t's contacts onto their grains. A local grain (mark_local) gets its
+  // forces added in place, in slot order, as push adds them; a slot with a grain that is not
+  // local keeps its force for the pull (0 for such slots of [k0, k1) that do not touch). The
+  // slots written at the last evaluation are reset first: resetting only them, not the whole
+  // range, keeps the stores few. A rebuild or a new split resets every slot once (clear_slots).
+  void push_and_slots(World& w, const ContactBatch& b, std::size_t t) {
+    double* __restrict fx = w.fx.data();
+    double* __restrict fy = w.fy.data();
+    double* __restrict tq = w.tq.data();
+    const double* __restrict r = w.r.data();
     double* __restrict sfx = slot_fx_.data();
     double* __restrict sfy = slot_fy_.data();
     double* __restrict sft = slot_ft_.data();
+    const std::uint8_t* __restrict flags = slot_flags_.data();
     auto& written = written_[t];
     for (std::uint32_t k : written) {
       sfx[k] = 0.0;
@@ -575,19 +589,32 @@ class Dem2d final : public SolidModel {
         slot_ti_[k] = 0.0;
         slot_tj_[k] = 0.0;
       }
+    written.clear();
     for (std::size_t c = 0; c < b.n; ++c) {
-      const std::size_t k = b.pair[c];
+      const std::uint32_t i = b.i[c], j = b.j[c], k = b.pair[c];
       const double fn = b.fn[c], ft = b.ft[c], nx = b.nx[c], ny = b.ny[c];
-      sfx[k] = -fn * nx - ft * ny;
-      sfy[k] = -fn * ny + ft * nx;
-      sft[k] = ft;
+      const double Fx = -fn * nx - ft * ny, Fy = -fn * ny + ft * nx;
+      const unsigned f = flags[k];
+      if (f & kLocalI) { fx[i] += Fx; fy[i] += Fy; tq[i] += r[i] * ft; }
+      if (f & kLocalJ) { fx[j] -= Fx; fy[j] -= Fy; tq[j] += r[j] * ft; }
+      if (f & kWritten) {
+        sfx[k] = Fx;
+        sfy[k] = Fy;
+        sft[k] = ft;
+        written.push_back(k);
+      }
     }
     if (needs_.torque)
       for (std::size_t c = 0; c < b.n; ++c) {
-        slot_ti_[b.pair[c]] = b.torque_i[c];
-        slot_tj_[b.pair[c]] = b.torque_j[c];
+        const std::uint32_t k = b.pair[c];
+        const unsigned f = flags[k];
+        if (f & kLocalI) tq[b.i[c]] += b.torque_i[c];
+        if (f & kLocalJ) tq[b.j[c]] += b.torque_j[c];
+        if (f & kWritten) {
+          slot_ti_[k] = b.torque_i[c];
+          slot_tj_[k] = b.torque_j[c];
+        }
       }
-    written.assign(b.pair.begin(), b.pair.begin() + static_cast<long>(b.n));
   }
 
   void clear_slots() {
@@ -600,9 +627,9 @@ class Dem2d final : public SolidModel {
     slots_clean_ = true;
   }
 
-  // Grains [g0, g1) sum their slots' forces in slot order (the grain is the slot's i: +F, its
-  // j: -F): the push's additions, in the push's order.
-  void pull(World& w, std::size_t g0, std::size_t g1) const {
+  // Thread t's grains that are not local sum their slots' forces in slot order (the grain is
+  // the slot's i: +F, its j: -F): the push's additions, in the push's order.
+  void pull(World& w, std::size_t t) const {
     double* __restrict fx = w.fx.data();
     double* __restrict fy = w.fy.data();
     double* __restrict tq = w.tq.data();
@@ -612,14 +639,16 @@ class Dem2d final : public SolidModel {
     const double* __restrict sft = slot_ft_.data();
     const std::uint32_t* __restrict adj = adj_.data();
     const std::uint32_t* __restrict off = adj_off_.data();
-    for (std::size_t i = g0; i < g1; ++i) {
+    for (const std::uint32_t i : pulled_[t]) {
       double ax = 0.0, ay = 0.0, at = 0.0;
       const double ri = r[i];
       for (std::uint32_t e = off[i]; e < off[i + 1]; ++e) {
+        // (the sign flipped as a bit: the same values as a multiply by -1, and no branch — GCC
+        // compiled the select to one, mispredicted about once a grain)
         const std::uint32_t k = adj[e] >> 1;
-        const double s = (adj[e] & 1u) ? -1.0 : 1.0;
-        ax += s * sfx[k];
-        ay += s * sfy[k];
+        const std::uint64_t flip = static_cast<std::uint64_t>(adj[e] & 1u) << 63;
+        ax += std::bit_cast<double>(std::bit_cast<std::uint64_t>(sfx[k]) ^ flip);
+        ay += std::bit_cast<double>(std::bit_cast<std::uint64_t>(sfy[k]) ^ flip);
         at += ri * sft[k];
       }
       if (needs_.torque)
@@ -640,14 +669,16 @@ class Dem2d final : public SolidModel {
   static constexpr double kMaxCellRows = 1e6;
 
   // Per-thread ranges from the threads' shares of the work, one share for the slot phase
-  // (gather, law, slot writes: a slot costs the same wherever it is) and one for the grain
-  // phases (the pull and the integration: a grain costs its list entries plus a constant).
-  // With sorted grains pi_ ascends, so the two splits fall close together: a thread gathers
-  // mostly the slots of the grains it integrates (cache lines stay on its core). No result
-  // depends on the split.
+  // (gather, law, pushes and slot writes: a slot costs the same wherever it is) and one for the
+  // grain phases (the pull and the integration: a grain costs its list entries plus a constant).
+  // With sorted grains pi_ ascends: each slot split is moved to the nearest grain's first slot
+  // (as the pair's i), so that a grain's slots fall in one thread's range and most grains are
+  // local (mark_local); the grain split near it then gives a thread mostly the grains whose slots
+  // it gathers (cache lines stay on its core). No result depends on the split.
   void split() {
     const std::size_t n = adj_off_.size() - 1, np = pi_.size();
     const auto nt = static_cast<std::size_t>(team_size_);
+    const bool sorted = std::is_sorted(pi_.begin(), pi_.end());
     const double per_grain = 2.0, total = 2.0 * static_cast<double>(np) + per_grain * static_cast<double>(n);
     grain_split_.assign(nt + 1, n);
     slot_split_.assign(nt + 1, np);
@@ -660,9 +691,40 @@ class Dem2d final : public SolidModel {
       const double target = total * cum_g;
       while (i < n && 2.0 * adj_off_[i] + per_grain * static_cast<double>(i) < target) ++i;
       grain_split_[t] = i;
-      slot_split_[t] = std::min(np, static_cast<std::size_t>(std::llround(cum_s * static_cast<double>(np))));
+      std::size_t k = std::min(np, static_cast<std::size_t>(std::llround(cum_s * static_cast<double>(np))));
+      if (sorted && k < np) k = static_cast<std::size_t>(std::lower_bound(pi_.begin(), pi_.end(), pi_[k]) - pi_.begin());
+      slot_split_[t] = std::max(slot_split_[t - 1], k);
     }
+    mark_local(n, np);
     slots_clean_ = false;
+  }
+
+  // A grain is local when all its slots lie in one thread's slot range: that thread alone adds
+  // its contacts' forces to it, in place and in slot order, as one thread's push does (the same
+  // sums bit for bit). The others (near a split: about a row of cells of the paper layer) are
+  // pulled from per-slot forces after the barrier by the thread that integrates them, also in
+  // slot order. A slot is written only where one of its grains is not local.
+  void mark_local(std::size_t n, std::size_t np) {
+    const auto nt = static_cast<std::size_t>(team_size_);
+    std::vector<std::uint8_t> local(n, 1);
+    pulled_.resize(nt);
+    for (std::size_t t = 0; t < nt; ++t) {
+      pulled_[t].clear();
+      for (std::size_t g = grain_split_[t]; g < grain_split_[t + 1]; ++g) {
+        if (adj_off_[g] == adj_off_[g + 1]) continue;  // no slots: nothing to add
+        // the slot range that holds g's first slot must hold them all (a grain's slots ascend)
+        const std::size_t first = adj_[adj_off_[g]] >> 1, last = adj_[adj_off_[g + 1] - 1] >> 1;
+        const auto owner = std::upper_bound(slot_split_.begin(), slot_split_.end(), first) - 1;
+        if (last < *(owner + 1)) continue;
+        local[g] = 0;
+        pulled_[t].push_back(static_cast<std::uint32_t>(g));
+      }
+    }
+    slot_flags_.resize(np);
+    for (std::size_t k = 0; k < np; ++k) {
+      const unsigned li = local[pi_[k]], lj = local[pj_[k]];
+      slot_flags_[k] = static_cast<std::uint8_t>((li ? kLocalI : 0u) | (lj ? kLocalJ : 0u) | (li && lj ? 0u : kWritten));
+    }
   }
 
   // Cores of one machine need not be equally fast (on the project's 2-vCPU machine one ran at
@@ -895,6 +957,9 @@ class Dem2d final : public SolidModel {
   static constexpr int kBalanceSteps = 64;
   int balance_count_ = 0;
   std::vector<std::uint32_t> adj_off_, adj_;
+  static constexpr unsigned kLocalI = 1, kLocalJ = 2, kWritten = 4;  // slot flags
+  std::vector<std::uint8_t> slot_flags_;  // per slot: its i local, its j local, force kept for a pull
+  std::vector<std::vector<std::uint32_t>> pulled_;  // per thread: the grains it integrates that are not local
   std::vector<double> slot_fx_, slot_fy_, slot_ft_, slot_ti_, slot_tj_;
   bool moved_ = false;
   bool forces_zeroed_ = false;
