@@ -4,20 +4,30 @@
 // Conventions are ContactBatch's: fn > 0 repulsive, ft the tangential force on i along t,
 // torques on i.
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "liquefy/options.hpp"
 
 namespace liquefy::contact {
 
+// c ? a : b, with no branch (bit masks): a contact's outcome (sliding or sticking, touching or
+// not) varies from contact to contact without a pattern a branch predictor could learn, and a
+// mispredicted branch costs more than both sides' arithmetic. The same value as the branch.
+inline double select(bool c, double a, double b) {
+  const std::uint64_t m = std::uint64_t{0} - static_cast<std::uint64_t>(c);
+  return std::bit_cast<double>((std::bit_cast<std::uint64_t>(a) & m) |
+                               (std::bit_cast<std::uint64_t>(b) & ~m));
+}
+
 // Linear spring-dashpot normal force k_n delta + gamma m_eff d(delta)/dt; clipped at 0 when
 // `clip` (a separating pair never attracts).
 inline double linear_normal(double kn, double gamma, double m_eff, double overlap, double vn,
                             bool clip) {
-  double f = kn * overlap + gamma * m_eff * vn;
-  if (clip) f = std::max(f, 0.0);
-  return f;
+  const double f = kn * overlap + gamma * m_eff * vn;
+  return clip ? select(f < 0.0, 0.0, f) : f;  // (std::max(f, 0.0), branch-free)
 }
 
 // Duration of a head-on contact under the linear spring-dashpot force (effective mass m):
@@ -50,13 +60,13 @@ inline OptionSet& declare_linear_spring_dashpot(OptionSet& o) {
 inline double coulomb_spring(double& xi, double vt, double dt, double ks, double inv_ks,
                              double ct, double mu, double fn) {
   xi += vt * dt;
-  double t = -ks * xi - ct * vt;
-  const double lim = mu * std::max(fn, 0.0);
-  if (std::abs(t) > lim) {
-    t = std::copysign(lim, t);
-    xi = -(t + ct * vt) * inv_ks;
-  }
-  return t;
+  const double t = -ks * xi - ct * vt;
+  const double lim = mu * select(fn < 0.0, 0.0, fn);  // mu max(fn, 0)
+  // both outcomes computed, one kept (no branch: whether a contact slides is unpredictable)
+  const bool slide = std::abs(t) > lim;
+  const double t_slide = std::copysign(lim, t);
+  xi = select(slide, -(t_slide + ct * vt) * inv_ks, xi);
+  return select(slide, t_slide, t);
 }
 
 // Elastic-plastic spring-dashpot rolling torque (Ai et al. 2011, model C; LIGGGHTS' epsd2):

@@ -191,6 +191,34 @@ template <bool Drift, bool Extrapolate>
 __attribute__((noinline, noclone, target("avx2"))) double kick_avx2(LIQUEFY_KICK_PARAMS) {
   LIQUEFY_KICK_BODY
 }
+#endif
+
+// The touching pairs' normals: on entry nx, ny hold the separation (dx, dy) and ov the sum of
+// the radii; on exit nx, ny the unit normal and ov the overlap. The
+// arithmetic of the one-pass gather it replaced (d = sqrt(dx dx + dy dy), n = dx * (1 / d), rs - d), with no
+// branch: the square roots and divisions of successive contacts overlap, four at a time in the
+// AVX2 build (IEEE square root and division are correctly rounded in every width: same bits).
+#define LIQUEFY_NORMALS_PARAMS \
+  std::size_t n, double *__restrict nx, double *__restrict ny, double *__restrict ov
+#define LIQUEFY_NORMALS_BODY                                  \
+  for (std::size_t c = 0; c < n; ++c) {                       \
+    const double d = std::sqrt(nx[c] * nx[c] + ny[c] * ny[c]); \
+    const double inv = 1.0 / d;           \
+    nx[c] = nx[c] * inv;                  \
+    ny[c] = ny[c] * inv;                  \
+    ov[c] = ov[c] - d;                    \
+  }
+
+__attribute__((noinline, noclone)) void normals_baseline(LIQUEFY_NORMALS_PARAMS) { LIQUEFY_NORMALS_BODY }
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((noinline, noclone, target("avx2"))) void normals_avx2(LIQUEFY_NORMALS_PARAMS) {
+  LIQUEFY_NORMALS_BODY
+}
+#endif
+#undef LIQUEFY_NORMALS_BODY
+#undef LIQUEFY_NORMALS_PARAMS
+
+#if defined(__x86_64__) && defined(__GNUC__)
 const bool kHasAvx2 = [] {
   __builtin_cpu_init();  // (this runs as the library's static initialiser)
   return __builtin_cpu_supports("avx2") != 0;
@@ -203,6 +231,47 @@ double kick_range(A... a) {
   if (kHasAvx2) return kick_avx2<Drift, Extrapolate>(a...);
 #endif
   return kick_baseline<Drift, Extrapolate>(a...);
+}
+
+// Which slots of [k0, k1) touch, with no branch: each slot's list index, separation (dx, dy)
+// and radii's sum are stored at c, and c moves on past the touching ones; a separated pair's
+// history (NH values, or nh with NH < 0) is cleared through a bit mask (+0.0, as a store of
+// 0.0). Returns the touching count. The branch it replaced mispredicted on a good part of the
+// paper layer's slots (contacts there open and close at nanometre gaps).
+template <int NH>
+__attribute__((noinline)) std::size_t touching(
+    std::size_t k0, std::size_t k1, const std::uint32_t* __restrict pi,
+    const std::uint32_t* __restrict pj, const double* __restrict sh, const double* __restrict x,
+    const double* __restrict y, const double* __restrict r, double* __restrict hist, int nh,
+    std::uint32_t* __restrict bk, double* __restrict bnx, double* __restrict bny,
+    double* __restrict bov) {
+  const std::size_t stride = static_cast<std::size_t>(NH >= 0 ? NH : nh);
+  std::size_t c = 0;
+  for (std::size_t k = k0; k < k1; ++k) {
+    const std::uint32_t i = pi[k], j = pj[k];
+    const double dx = x[j] - x[i] + sh[k], dy = y[j] - y[i];
+    const double rs = r[i] + r[j];
+    const double d2 = dx * dx + dy * dy;
+    const bool touch = d2 < rs * rs;
+    const std::uint64_t keep = touch ? ~std::uint64_t{0} : 0;
+    double* __restrict hk = hist + k * stride;
+    for (std::size_t h = 0; h < stride; ++h)
+      hk[h] = std::bit_cast<double>(std::bit_cast<std::uint64_t>(hk[h]) & keep);
+    bk[c] = static_cast<std::uint32_t>(k);
+    bnx[c] = dx;
+    bny[c] = dy;
+    bov[c] = rs;
+    c += touch;
+  }
+  return c;
+}
+
+template <class... A>
+void normals(A... a) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (kHasAvx2) return normals_avx2(a...);
+#endif
+  normals_baseline(a...);
 }
 #undef LIQUEFY_KICK_BODY
 #undef LIQUEFY_KICK_PARAMS
@@ -494,35 +563,41 @@ class Dem2d final : public SolidModel {
     const double* __restrict sh = shift_.data();
     double* __restrict hist = hist_.data();
     const int nh = nh_;
-    std::size_t c = 0;
-    for (std::size_t k = k0; k < k1; ++k) {
-      const std::uint32_t i = pi[k], j = pj[k];
-      const double dx = x[j] - x[i] + sh[k], dy = y[j] - y[i];
-      const double rs = r[i] + r[j];
-      const double d2 = dx * dx + dy * dy;
-      if (d2 >= rs * rs) {
-        // (the laws' one or two values stored in place: as a loop GCC calls memset for each
-        // separated pair, measured 4 % of a paper-layer run)
-        double* __restrict hk = hist + k * static_cast<std::size_t>(nh);
-        switch (nh) {
-          case 0: break;
-          case 1: hk[0] = 0.0; break;
-          case 2: hk[0] = hk[1] = 0.0; break;
-          default: std::fill_n(hk, nh, 0.0);
-        }
-        continue;
-      }
-      const double d = std::sqrt(d2);
-      const double inv = 1.0 / d;
-      const double nx = dx * inv, ny = dy * inv;
+    std::uint32_t* __restrict bi = b.i.data();
+    std::uint32_t* __restrict bj = b.j.data();
+    std::uint32_t* __restrict bk = b.pair.data();
+    double* __restrict bnx = b.nx.data();
+    double* __restrict bny = b.ny.data();
+    double* __restrict bov = b.overlap.data();
+    double* __restrict bvn = b.vn.data();
+    double* __restrict bvt = b.vt.data();
+    double* __restrict bme = b.m_eff.data();
+    double* __restrict bre = b.r_eff.data();
+    // 1. which slots touch (history of the others cleared)
+    std::size_t c;
+    switch (nh) {
+      case 0: c = touching<0>(k0, k1, pi, pj, sh, x, y, r, hist, nh, bk, bnx, bny, bov); break;
+      case 1: c = touching<1>(k0, k1, pi, pj, sh, x, y, r, hist, nh, bk, bnx, bny, bov); break;
+      case 2: c = touching<2>(k0, k1, pi, pj, sh, x, y, r, hist, nh, bk, bnx, bny, bov); break;
+      default: c = touching<-1>(k0, k1, pi, pj, sh, x, y, r, hist, nh, bk, bnx, bny, bov);
+    }
+    b.n = c;
+    // 2. unit normals and overlaps, branch-free (vectorised)
+    normals(c, bnx, bny, bov);
+    // 3. relative velocities and the pairs' constants
+    for (std::size_t q = 0; q < c; ++q) {
+      const std::uint32_t i = pi[bk[q]], j = pj[bk[q]];
+      bi[q] = i;
+      bj[q] = j;
+      const double nx = bnx[q], ny = bny[q];
       const double rvx = vx[i] - vx[j], rvy = vy[i] - vy[j];
       double vn = rvx * nx + rvy * ny;
       if (dvx) vn += (dvx[i] - dvx[j]) * nx + (dvy[i] - dvy[j]) * ny;
-      const double vt = -rvx * ny + rvy * nx + om[i] * r[i] + om[j] * r[j];
-      b.set(c, i, j, static_cast<std::uint32_t>(k), nx, ny, rs - d, vn, vt, meff[k], reff[k]);
-      ++c;
+      bvn[q] = vn;
+      bvt[q] = -rvx * ny + rvy * nx + om[i] * r[i] + om[j] * r[j];
+      bme[q] = meff[bk[q]];
+      bre[q] = reff[bk[q]];
     }
-    b.n = c;
     if (needs_.angular) {
       const double* __restrict iI = w.inv_I.data();
       for (std::size_t q = 0; q < c; ++q) {
