@@ -3,8 +3,10 @@
 // generated over the registry, so a new law is tested by being registered.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
+#include "liquefy/contact_models.hpp"
 #include "liquefy/law_checks.hpp"
 #include "support.hpp"
 
@@ -228,4 +230,75 @@ TEST_CASE("the law checks catch a law that breaks the contract", "[contact][regi
   CHECK(!failed(checks, "forces finite"));
   FallingPermeability falling;
   CHECK(failed(check_permeability_law(falling), "not falling"));
+}
+
+// contact_models.hpp computes the clip and the Coulomb cap without a branch (contact::select).
+// The reference here is the branching form they replaced; the two must agree bit for bit
+// (signed zeros and NaNs included) on sticking, sliding, exactly-at-the-limit, negative and
+// non-finite normal forces and zero friction, or a run's bits would change with the build.
+namespace {
+double clip_branching(double kn, double gamma, double m, double ov, double vn) {
+  double f = kn * ov + gamma * m * vn;
+  f = std::max(f, 0.0);
+  return f;
+}
+double coulomb_branching(double& xi, double vt, double dt, double ks, double inv_ks, double ct,
+                         double mu, double fn) {
+  xi += vt * dt;
+  double t = -ks * xi - ct * vt;
+  const double lim = mu * std::max(fn, 0.0);
+  if (std::abs(t) > lim) {
+    t = std::copysign(lim, t);
+    xi = -(t + ct * vt) * inv_ks;
+  }
+  return t;
+}
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+}  // namespace
+
+TEST_CASE("contact_models: the branch-free clip and Coulomb cap equal the branching forms bit for bit",
+          "[contact]") {
+  CHECK(same_bits(contact::select(true, 1.5, -2.0), 1.5));
+  CHECK(same_bits(contact::select(false, 1.5, -2.0), -2.0));
+  CHECK(same_bits(contact::select(false, 1.0, -0.0), -0.0));
+  CHECK(std::isnan(contact::select(true, std::numeric_limits<double>::quiet_NaN(), 0.0)));
+
+  const double ks = 2.64e8, inv_ks = 1.0 / ks, dt = 2.66e-7;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double xis[] = {0.0, -0.0, 3e-9, -3e-9, 1e-6, -1e-6, 2e-5};
+  const double vts[] = {0.0, -0.0, 1e-3, -1e-3, 0.2, -0.2, nan};
+  const double fns[] = {0.0, -0.0, -5.0, 1e-3, 0.7, 40.0, nan, -nan};
+  const double cts[] = {0.0, 3.0};
+  const double mus[] = {0.0, 0.5};
+  int sliding = 0, sticking = 0;
+  for (double xi0 : xis)
+    for (double vt : vts)
+      for (double fn : fns)
+        for (double ct : cts)
+          for (double mu : mus) {
+            double a = xi0, b = xi0;
+            const double ta = contact::coulomb_spring(a, vt, dt, ks, inv_ks, ct, mu, fn);
+            const double tb = coulomb_branching(b, vt, dt, ks, inv_ks, ct, mu, fn);
+            INFO("xi0 " << xi0 << " vt " << vt << " fn " << fn << " ct " << ct << " mu " << mu);
+            CHECK(same_bits(ta, tb));
+            CHECK(same_bits(a, b));
+            (same_bits(b, xi0 + vt * dt) ? sticking : sliding)++;
+          }
+  CHECK(sliding > 500);  // both outcomes are exercised (measured: about 860 slide, 140 stick
+  CHECK(sticking > 100);  // among the finite cases)
+  // exactly at the limit: |t| == lim sticks (the comparison is strict)
+  {
+    double a = 1e-6, b = 1e-6;
+    const double t = -ks * (1e-6 + 0.0);
+    CHECK(same_bits(contact::coulomb_spring(a, 0.0, dt, ks, inv_ks, 0.0, 1.0, std::abs(t)),
+                    coulomb_branching(b, 0.0, dt, ks, inv_ks, 0.0, 1.0, std::abs(t))));
+    CHECK(same_bits(a, 1e-6));
+  }
+  for (double ov : {-1e-4, -0.0, 0.0, 1e-6, nan})
+    for (double vn : {-1.0, -0.0, 0.0, 0.3, nan}) {
+      const double a = contact::linear_normal(1e8, 2.16e5, 1e-3, ov, vn, true);
+      const double b = clip_branching(1e8, 2.16e5, 1e-3, ov, vn);
+      INFO("ov " << ov << " vn " << vn);
+      CHECK(same_bits(a, b));
+    }
 }

@@ -8,10 +8,12 @@
 // rebuild the grains are reordered by cell (locality), x is wrapped into [0, L), and each pair
 // stores its periodic image shift, so the inner loop has no branch on the boundary. Contact
 // history lives beside the list entry and is carried across rebuilds by the pair's grain ids.
-// Forces: one pass builds a batch of touching pairs (per thread), the contact law is called
-// once per batch, a second pass applies the forces: pushed onto both grains of each contact
-// with one thread; with several, written by list slot and pulled by each grain in slot order,
-// the same sums in the same order (results independent of the thread count, no force buffers).
+// Forces: three branch-free passes build a batch of touching pairs (per thread), the contact
+// law is called once per batch, a last pass applies the forces: pushed onto both grains of each
+// contact with one thread; with several, pushed onto the grains whose slots all lie in the
+// thread's share of the list, and written by list slot and pulled in slot order for the few
+// others — the same sums in the same order (results independent of the thread count, no force
+// buffers).
 //
 // Damping velocity: the forces of step n+1 are computed after the drift, when the velocities
 // are those of the half step n+1/2, so a velocity-dependent force (the normal dashpot) lags by
@@ -252,7 +254,7 @@ __attribute__((noinline)) std::size_t touching(
     const double dx = x[j] - x[i] + sh[k], dy = y[j] - y[i];
     const double rs = r[i] + r[j];
     const double d2 = dx * dx + dy * dy;
-    const bool touch = d2 < rs * rs;
+    const bool touch = !(d2 >= rs * rs);  // (as the branch it replaced: a NaN pair touches)
     const std::uint64_t keep = touch ? ~std::uint64_t{0} : 0;
     double* __restrict hk = hist + k * stride;
     for (std::size_t h = 0; h < stride; ++h)
@@ -420,7 +422,10 @@ class Dem2d final : public SolidModel {
         }
         busy_[t].grains += seconds_since(t_start);
       });
-      if (failed) std::rethrow_exception(failed);
+      if (failed) {
+        forces_zeroed_ = false;  // (local grains may hold part of the forces: a retry zeroes them)
+        std::rethrow_exception(failed);
+      }
     }
     forces_zeroed_ = false;
     std::size_t c = 0;
@@ -601,7 +606,7 @@ class Dem2d final : public SolidModel {
     if (needs_.angular) {
       const double* __restrict iI = w.inv_I.data();
       for (std::size_t q = 0; q < c; ++q) {
-        const std::uint32_t i = b.i[q], j = b.j[q];
+        const std::uint32_t i = bi[q], j = bj[q];
         b.radius_i[q] = r[i];
         b.radius_j[q] = r[j];
         b.omega_i[q] = om[i];
@@ -718,12 +723,13 @@ class Dem2d final : public SolidModel {
       double ax = 0.0, ay = 0.0, at = 0.0;
       const double ri = r[i];
       for (std::uint32_t e = off[i]; e < off[i + 1]; ++e) {
-        // (the sign flipped as a bit: the same values as a multiply by -1, and no branch — GCC
-        // compiled the select to one, mispredicted about once a grain)
+        // (s = +-1 made from the side bit, not by a select: GCC compiled that to a branch,
+        // mispredicted about once a grain; a multiply, as one thread's subtraction, leaves a
+        // NaN's sign as it is)
         const std::uint32_t k = adj[e] >> 1;
-        const std::uint64_t flip = static_cast<std::uint64_t>(adj[e] & 1u) << 63;
-        ax += std::bit_cast<double>(std::bit_cast<std::uint64_t>(sfx[k]) ^ flip);
-        ay += std::bit_cast<double>(std::bit_cast<std::uint64_t>(sfy[k]) ^ flip);
+        const double s = std::bit_cast<double>(0x3FF0000000000000ull | (static_cast<std::uint64_t>(adj[e] & 1u) << 63));
+        ax += s * sfx[k];
+        ay += s * sfy[k];
         at += ri * sft[k];
       }
       if (needs_.torque)
@@ -746,10 +752,11 @@ class Dem2d final : public SolidModel {
   // Per-thread ranges from the threads' shares of the work, one share for the slot phase
   // (gather, law, pushes and slot writes: a slot costs the same wherever it is) and one for the
   // grain phases (the pull and the integration: a grain costs its list entries plus a constant).
-  // With sorted grains pi_ ascends: each slot split is moved to the nearest grain's first slot
-  // (as the pair's i), so that a grain's slots fall in one thread's range and most grains are
-  // local (mark_local); the grain split near it then gives a thread mostly the grains whose slots
-  // it gathers (cache lines stay on its core). No result depends on the split.
+  // With sorted grains pi_ ascends: each slot split is moved down to the first slot of the grain
+  // that holds it as its i, so that no grain's i-slots are cut and most grains are local
+  // (mark_local; a grain whose j-slots lie on the other side of a split is not); the grain split
+  // near it then gives a thread mostly the grains whose slots it gathers (cache lines stay on its
+  // core). No result depends on the split.
   void split() {
     const std::size_t n = adj_off_.size() - 1, np = pi_.size();
     const auto nt = static_cast<std::size_t>(team_size_);
