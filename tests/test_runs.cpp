@@ -1,6 +1,7 @@
 // End to end through the CLI: the same scenario with each contact law by --set (no rebuild),
 // `check`, `plugins`, `describe`, and the sediment preparation on a small box.
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -95,6 +96,46 @@ TEST_CASE("sediment: a small bed is deposited, settles and is saved", "[initiali
   // from 1.4 cm up); all at rest (< 5 cm/s after relaxation).
   CHECK(ymax < 0.075);
   CHECK(vmax < 0.05);
+}
+
+TEST_CASE("run ahead: the two half kicks in one pass give the same bits as the steps apart",
+          "[cli][dem]") {
+  // The small layer with DPP, every grain written at 17 digits every 1 ms (4 snapshots). Run A
+  // as it comes: between the diagnostics the steps run the next step's first half at the end of
+  // the step before (performance.steps_run_ahead counts them). Run B adds a diagnostic due at
+  // every step, so that no step runs ahead. Same outputs byte for byte, at 1 and 2 threads.
+  const std::string dir = temp_dir("run-ahead");
+  const std::string common = " --quiet --set fluid.plugin=dpp --set permeability.plugin=kozeny-carman"
+                             " --set diagnostic.snap.plugin=snapshots"
+                             " --set diagnostic.snap.precision=17 --set diagnostic.snap.interval=0.001";
+  for (const char* threads : {"1", "2"}) {
+    const std::string a = dir + "/a" + threads, b = dir + "/b" + threads;
+    auto ra = cli("run " + kSmall + common + " --set solid.threads=" + threads + " --out " + a);
+    auto rb = cli("run " + kSmall + common + " --set solid.threads=" + threads + " --out " + b +
+                  " --set diagnostic.each.plugin=compaction --set diagnostic.each.every=1");
+    INFO(ra.out << rb.out);
+    REQUIRE(ra.status == 0);
+    REQUIRE(rb.status == 0);
+    const std::string sa = slurp(a + "/summary.json"), sb = slurp(b + "/summary.json");
+    const auto ahead = [](const std::string& summary) {
+      const auto at = summary.find("\"steps_run_ahead\": ");
+      REQUIRE(at != std::string::npos);
+      return std::stoll(summary.substr(at + 19));
+    };
+    const long long steps = static_cast<long long>(std::llround(0.004 / 2.66e-7));
+    CHECK(ahead(sa) > steps / 2);  // most steps ran ahead (the guard's, every 16th, never do)
+    CHECK(ahead(sb) == 0);
+    int files = 0;
+    for (const auto& e : fs::recursive_directory_iterator(a)) {
+      const auto ext = e.path().extension();
+      if (ext != ".vtp" && ext != ".vti" && e.path().filename() != "compaction.csv") continue;
+      const auto rel = fs::relative(e.path(), a).string();
+      INFO(threads << " threads: " << rel);
+      CHECK(slurp(e.path().string()) == slurp(b + "/" + rel));
+      ++files;
+    }
+    CHECK(files >= 9);  // 5 grain and 5 grid snapshots (t = 0 .. 4 ms) and the compaction CSV
+  }
 }
 
 TEST_CASE("runtime guard: a blow-up stops the run naming step, time and grain, outputs kept",

@@ -100,6 +100,7 @@ void record_end(const Simulation::Impl& I, const CheckFigures& F, const RunTimes
   summary.set("performance.resumes", t.resumes);
   summary.set("performance.checkpoints_written", t.checkpoints);
   if (t.last_checkpoint_t >= 0) summary.set("performance.last_checkpoint_t_s", t.last_checkpoint_t);
+  summary.set("performance.steps_run_ahead", t.steps_run_ahead);  // (this process's)
   summary.set("performance.neighbour_rebuilds", static_cast<long long>(t.after.rebuilds - t.before.rebuilds));
   summary.set("performance.contacts_at_end", static_cast<long long>(t.after.contacts));
   summary.set("performance.list_pairs_at_end", static_cast<long long>(t.after.pairs));

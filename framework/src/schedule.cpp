@@ -72,6 +72,20 @@ void DiagnosticSchedule::execute_due(const World& w, double dt) {
   }
 }
 
+bool DiagnosticSchedule::due_now(const World& w, double dt) const {
+  for (const auto& d : entries)
+    if (d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * dt) return true;
+  return false;
+}
+
+bool DiagnosticSchedule::due_after_step(const World& w, double dt) const {
+  const long long step = w.step + 1;
+  const double time = w.time + dt;
+  for (const auto& d : entries)
+    if (d.every > 0 ? step % d.every == 0 : time >= d.next - 0.5 * dt) return true;
+  return false;
+}
+
 void DiagnosticSchedule::flush(spdlog::logger& log) {
   for (auto& d : entries) {
     d.series.flush();  // a failing CSV stops the run (outputs up to then kept)

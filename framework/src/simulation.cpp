@@ -551,7 +551,7 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
   int stopped_by = 0;
   try {
     for (long long k = w.step; k < steps; ++k) {
-      if (g_stop_signal) {
+      if (g_stop_signal && !stepper.ahead()) {  // (after a step run ahead: one more step first)
         stopped_by = g_stop_signal;
         std::ostringstream m;
         m << "interrupted at t = " << w.time << " s (step " << w.step << ") by "
@@ -582,7 +582,17 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
         }
         break;
       }
-      stepper.step();
+      // The next step's first half kick runs at the end of this one where nothing reads the
+      // state in between: not the last step, no stop asked, no progress line (it flushes the
+      // diagnostics' files), no diagnostic and no checkpoint due after it (the guard's steps the
+      // stepper leaves out itself).
+      const bool run_ahead = k + 1 < steps && !g_stop_signal && (k & 1023) != 1023 &&
+                             !I.diags.due_after_step(w, I.dt) &&
+                             !(checkpoint_every > 0 && w.time + I.dt >= next_checkpoint - 0.5 * I.dt);
+      stepper.step(run_ahead);
+      if (stepper.ahead() && I.diags.due_now(w, I.dt))  // (due_after_step and execute_due disagree)
+        throw Error("internal error: a diagnostic is due after a step that ran the next one's "
+                    "first half (step " + std::to_string(w.step) + ")");
       I.diags.execute_due(w, I.dt);
       if (checkpoint_every > 0 && w.time >= next_checkpoint - 0.5 * I.dt) {
         const double due = next_checkpoint;
@@ -625,6 +635,7 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
     times.before.time_neighbours = times.before.time_forces = times.before.time_integrate = 0;
   }
   times.fluid = stepper.fluid_seconds();
+  times.steps_run_ahead = stepper.steps_run_ahead();
   times.diagnostics = I.diags.seconds();
   record_end(I, F, times, status, summary);
 

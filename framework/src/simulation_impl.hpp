@@ -43,6 +43,10 @@ class DiagnosticSchedule {
              double dt, double duration, const std::filesystem::path& run_dir);
   // After a step: the diagnostics due at the world's time.
   void execute_due(const World& w, double dt);
+  // Before a step: whether execute_due will run any diagnostic after it (the step count and
+  // time one step on, computed as the step computes them).
+  bool due_after_step(const World& w, double dt) const;
+  bool due_now(const World& w, double dt) const;  // what execute_due would run now
   // With the progress lines: CSVs flushed (a failing CSV throws), write() retried at the end.
   void flush(spdlog::logger& log);
   // At the end: write, end (summary.json keys), flush; failures logged and turned into the
@@ -127,6 +131,7 @@ struct RunTimes {
   double prior_run_wall = 0, prior_fluid = 0, prior_neighbours = 0, prior_forces = 0,
          prior_integrate = 0;
   long long resumes = 0;
+  long long steps_run_ahead = 0;  // this process's steps that ran the next one's first half
   long long checkpoints = 0;    // written so far
   double last_checkpoint_t = -1;  // simulated time of the last one [s] (-1: none)
 };

@@ -12,23 +12,32 @@ namespace liquefy {
 using Clock = std::chrono::steady_clock;
 
 void Stepper::prime() {
+  ahead_ = false;
   if (driver_) driver_->apply(w_, w_.time);
   if (fluid_) fluid_->update(w_, w_.time, 0.0);
   solid_.compute_forces(w_, dt_);
 }
 
-void Stepper::step() {
-  solid_.first_half(w_, dt_);
+void Stepper::step(bool run_ahead) {
+  if (!ahead_) solid_.first_half(w_, dt_);
   if (driver_) driver_->apply(w_, w_.time + dt_);
   if (fluid_ && (w_.step + 1) % every_ == 0) {
     const auto t0 = Clock::now();
     fluid_->update(w_, w_.time + dt_, dt_ * static_cast<double>(every_));
     fluid_s_ += std::chrono::duration<double>(Clock::now() - t0).count();
   }
-  solid_.forces_and_second_half(w_, dt_);
+  const bool guard_due = guard_ && (w_.step + 1) % 16 == 0;
+  ahead_ = false;  // (a throw below leaves no half step claimed)
+  if (run_ahead && !guard_due) {
+    solid_.forces_second_and_next_first_half(w_, dt_);
+    ahead_ = true;
+    ++ahead_steps_;
+  } else {
+    solid_.forces_and_second_half(w_, dt_);
+  }
   w_.time += dt_;
   ++w_.step;
-  if (guard_ && w_.step % 16 == 0) guard();
+  if (guard_due) guard();
 }
 
 // A blow-up (non-finite state, a grain faster than max_speed, a non-finite pore pressure) stops

@@ -18,7 +18,7 @@ class logger;
 
 namespace liquefy {
 
-inline constexpr int kAbiVersion = 11;
+inline constexpr int kAbiVersion = 12;
 
 enum class Role { Solid, Contact, Fluid, Permeability, Driver, Diagnostic, Initializer };
 

@@ -99,6 +99,14 @@ class SolidModel : public Plugin {
     compute_forces(w, dt);
     second_half(w, dt);
   }
+  // forces_and_second_half, then the next step's first_half, in one call: a solid may fuse the
+  // two half kicks in one pass over the grains. The stepper calls it only where nothing looks at
+  // the state between the two steps (no diagnostic, checkpoint, guard, progress line or end of
+  // run due): the next step then skips its first_half. Same result as the calls it replaces.
+  virtual void forces_second_and_next_first_half(World& w, double dt) {
+    forces_and_second_half(w, dt);
+    first_half(w, dt);
+  }
   virtual SolidStats stats() const = 0;
   // Steps from the run's start whose cost is not yet the run's (a solid still choosing its
   // threads by timing them, say): `liquefy check`'s calibration warms up through them before it

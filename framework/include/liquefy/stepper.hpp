@@ -7,7 +7,10 @@
 //   4. solid.compute_forces  contacts (one batch call to the contact law)       -> F(t + dt)
 //   5. solid.second_half     half kick                                          -> v(t + dt)
 //   6. time and step count; the blow-up guard every 16 steps (when enabled)
-// Diagnostics are not part of a step: the scheduler runs them after it.
+// Diagnostics are not part of a step: the scheduler runs them after it. step(true) runs the next
+// step's first_half at the end of this one (solid.forces_second_and_next_first_half: the two half
+// kicks in one pass), where the caller knows that nothing looks at the state in between; the
+// guard's steps are never run ahead. The next step() then skips its first_half.
 #include <functional>
 #include <limits>
 
@@ -36,7 +39,11 @@ class Stepper {
   // Forces at the current state, before the first step: walls at t, the fluid's initial field
   // (update over 0 s), the contact forces.
   void prime();
-  void step();
+  void step(bool run_ahead = false);
+  // The last step ran the next one's first_half: the state is not a step boundary's (no
+  // checkpoint, diagnostic or output may read it until a step without run_ahead).
+  bool ahead() const { return ahead_; }
+  long long steps_run_ahead() const { return ahead_steps_; }
 
   double dt() const { return dt_; }
   double fluid_seconds() const { return fluid_s_; }  // wall time spent in fluid updates [s]
@@ -50,6 +57,8 @@ class Stepper {
   long long every_ = 1;
   Driver* driver_ = nullptr;
   bool guard_ = false;
+  bool ahead_ = false;
+  long long ahead_steps_ = 0;
   double max_speed2_ = std::numeric_limits<double>::infinity();
   double fluid_s_ = 0;
 };

@@ -159,12 +159,20 @@ int host_cpus() {
   double moved = 0; /* a count, in a double: GCC 12 vectorises neither an | nor an int count */ \
   for (std::size_t i = g0; i < g1; ++i) {                                                       \
     const double mask = mass_mask[i];                                                           \
-    const double ux = vx[i] + h * ((fx[i] + ex[i]) * im[i] - mask * c * vx[i]);                 \
-    const double uy = vy[i] + h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * vy[i]));           \
-    const double uo = om[i] + h * (tq[i] * iI[i] - mask * c * om[i]);                           \
+    double ux = vx[i] + h * ((fx[i] + ex[i]) * im[i] - mask * c * vx[i]);                       \
+    double uy = vy[i] + h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * vy[i]));                 \
+    double uo = om[i] + h * (tq[i] * iI[i] - mask * c * om[i]);                                 \
+    double u0x = vx[i], u0y = vy[i];                                                            \
+    if constexpr (Both) { /* that was this step's second half; now the next step's first */     \
+      u0x = ux;                                                                                 \
+      u0y = uy;                                                                                 \
+      ux = u0x + h * ((fx[i] + ex[i]) * im[i] - mask * c * u0x);                                \
+      uy = u0y + h * ((fy[i] + ey[i]) * im[i] + mask * (g - c * u0y));                          \
+      uo = uo + h * (tq[i] * iI[i] - mask * c * uo);                                            \
+    }                                                                                           \
     if constexpr (Extrapolate) { /* the half kick, kept: v_{n+1} ~ v_{n+1/2} + (dt/2) a_n */    \
-      dvx[i] = ux - vx[i];                                                                      \
-      dvy[i] = uy - vy[i];                                                                      \
+      dvx[i] = ux - u0x;                                                                        \
+      dvy[i] = uy - u0y;                                                                        \
     }                                                                                           \
     vx[i] = ux;                                                                                 \
     vy[i] = uy;                                                                                 \
@@ -183,13 +191,13 @@ int host_cpus() {
   }                                                                                             \
   return moved;
 
-template <bool Drift, bool Extrapolate>
+template <bool Drift, bool Extrapolate, bool Both>
 __attribute__((noinline, noclone)) double kick_baseline(LIQUEFY_KICK_PARAMS) {
   LIQUEFY_KICK_BODY
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
-template <bool Drift, bool Extrapolate>
+template <bool Drift, bool Extrapolate, bool Both>
 __attribute__((noinline, noclone, target("avx2"))) double kick_avx2(LIQUEFY_KICK_PARAMS) {
   LIQUEFY_KICK_BODY
 }
@@ -227,12 +235,15 @@ const bool kHasAvx2 = [] {
 }();
 #endif
 
-template <bool Drift, bool Extrapolate, class... A>
+// Both (with Drift): the second half kick of a step, then the next step's first half kick and
+// drift, in one pass: the same arithmetic as the two passes, one stream of the arrays fewer.
+template <bool Drift, bool Extrapolate, bool Both, class... A>
 double kick_range(A... a) {
+  static_assert(Drift || !Both, "the fused kicks end with the drift");
 #if defined(__x86_64__) && defined(__GNUC__)
-  if (kHasAvx2) return kick_avx2<Drift, Extrapolate>(a...);
+  if (kHasAvx2) return kick_avx2<Drift, Extrapolate, Both>(a...);
 #endif
-  return kick_baseline<Drift, Extrapolate>(a...);
+  return kick_baseline<Drift, Extrapolate, Both>(a...);
 }
 
 // Which slots of [k0, k1) touch, with no branch: each slot's list index, separation (dx, dy)
@@ -418,7 +429,13 @@ class Dem2d final : public SolidModel {
         t_start = Clock::now();
         if (!failed) {
           pull(w, t);
-          if (fused_kick_) kick<false, false>(w, dt, grain_split_[t], grain_split_[t + 1]);
+          const std::size_t g0 = grain_split_[t], g1 = grain_split_[t + 1];
+          if (fused_kick_ == Fused::Second) {
+            kick<false, false>(w, dt, g0, g1);
+          } else if (fused_kick_ == Fused::Both) {
+            const bool m = extrapolate_ ? kick<true, true, true>(w, dt, g0, g1) : kick<true, false, true>(w, dt, g0, g1);
+            if (m) moved_ahead_.store(1, std::memory_order_relaxed);
+          }
         }
         busy_[t].grains += seconds_since(t_start);
       });
@@ -442,14 +459,44 @@ class Dem2d final : public SolidModel {
       second_half(w, dt);
       return;
     }
-    fused_kick_ = true;
+    fused_kick_ = Fused::Second;
     try {
       compute_forces(w, dt);
     } catch (...) {
-      fused_kick_ = false;
+      fused_kick_ = Fused::None;
       throw;
     }
-    fused_kick_ = false;
+    fused_kick_ = Fused::None;
+  }
+
+  // The next step's first half in the same pass as this step's second half (one thread: after
+  // the forces; the team: each thread on its grains right after their forces, as above). The
+  // next step's thread choice is made first, where its first_half would make it.
+  void forces_second_and_next_first_half(World& w, double dt) override {
+    adapt();
+    if (nt_ == 1) {
+      compute_forces(w, dt);
+      const auto t0 = Clock::now();
+      moved_ = integrate<true, true>(w, dt);
+      forces_zeroed_ = true;
+      stats_.time_integrate += seconds_since(t0);
+      return;
+    }
+    if (extrapolate_) {
+      dvx_.resize(w.size());
+      dvy_.resize(w.size());
+    }
+    moved_ahead_.store(0, std::memory_order_relaxed);
+    fused_kick_ = Fused::Both;
+    try {
+      compute_forces(w, dt);
+    } catch (...) {
+      fused_kick_ = Fused::None;
+      throw;
+    }
+    fused_kick_ = Fused::None;
+    moved_ = moved_ahead_.load(std::memory_order_relaxed) != 0;
+    forces_zeroed_ = true;
   }
 
   SolidStats stats() const override {
@@ -502,7 +549,7 @@ class Dem2d final : public SolidModel {
   // force arrays are zeroed, and whether some grain has moved more than half the skin since the
   // last list build is returned. One source, three loops (templates: the branches are resolved
   // at compile time and the loop body is straight-line code the compiler vectorises).
-  template <bool Drift>
+  template <bool Drift, bool Both = false>
   bool integrate(World& w, double dt) {
     const std::size_t n = w.size();
     if (Drift && extrapolate_) {
@@ -511,7 +558,7 @@ class Dem2d final : public SolidModel {
     }
     auto range = [&](std::size_t g0, std::size_t g1) {
       if (!Drift) return kick<false, false>(w, dt, g0, g1);
-      return extrapolate_ ? kick<true, true>(w, dt, g0, g1) : kick<true, false>(w, dt, g0, g1);
+      return extrapolate_ ? kick<true, true, Both>(w, dt, g0, g1) : kick<true, false, Both>(w, dt, g0, g1);
     };
     if (nt_ == 1) return range(0, n);
     std::atomic<int> moved{0};
@@ -524,9 +571,9 @@ class Dem2d final : public SolidModel {
     return moved != 0;
   }
 
-  template <bool Drift, bool Extrapolate>
+  template <bool Drift, bool Extrapolate, bool Both = false>
   bool kick(World& w, double dt, std::size_t g0, std::size_t g1) {
-    return kick_range<Drift, Extrapolate>(
+    return kick_range<Drift, Extrapolate, Both>(
         g0, g1, 0.5 * dt, dt, w.gravity, w.viscous_damping, 0.25 * skin_ * skin_, w.x.data(),
         w.y.data(), w.theta.data(), w.vx.data(), w.vy.data(), w.omega.data(), w.fx.data(),
         w.fy.data(), w.tq.data(), dvx_.data(), dvy_.data(), w.fx_ext.data(), w.fy_ext.data(),
@@ -1045,7 +1092,10 @@ class Dem2d final : public SolidModel {
   std::vector<double> slot_fx_, slot_fy_, slot_ft_, slot_ti_, slot_tj_;
   bool moved_ = false;
   bool forces_zeroed_ = false;
-  bool fused_kick_ = false;  // forces_and_second_half: the pull phase also kicks
+  // the team's pull phase also kicks: this step's second half, or that and the next step's first
+  enum class Fused { None, Second, Both };
+  Fused fused_kick_ = Fused::None;
+  std::atomic<int> moved_ahead_{0};  // Both: some grain moved beyond half the skin
   std::unique_ptr<Team> team_;  // team_size_ > 1
   SolidStats stats_;
 };
