@@ -109,6 +109,8 @@ void Simulation::calibrate(double budget_s) {
     I.ensure_solid();
     Stepper stepper = begin_run(I);
     F.init_wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    // Steps run ahead as in the run (the run's diagnostics, which stop that now and then, are not
+    // timed here), each chunk of 64 ending on a whole step.
     // The first 30 % of the budget is a warm-up, not timed: the first steps of a loaded bed run
     // faster than the rest (measured on the paper layer: 4.5e7 particle-steps/s in the first
     // wall second, 3.8e7 after). It lasts at least the solid's settling steps (dem2d choosing
@@ -122,7 +124,7 @@ void Simulation::calibrate(double budget_s) {
     for (;;) {
       warm = std::chrono::duration<double>(Clock::now() - t_warm).count();
       if (2 * n >= F.steps || warm >= 0.7 * budget_s || (warm >= 0.3 * budget_s && n >= settling)) break;
-      for (int k = 0; k < 64 && n < F.steps; ++k, ++n) stepper.step();
+      for (int k = 0; k < 64 && n < F.steps; ++k, ++n) stepper.step(k < 63 && n + 1 < F.steps);
     }
     if (n < settling && settling < F.steps)
       F.calibration_note = "the solid's first " + std::to_string(settling) + " steps (its thread choice) outlast " +
@@ -132,7 +134,7 @@ void Simulation::calibrate(double budget_s) {
     const auto t1 = Clock::now();
     double wall = 0;
     while (n < F.steps && wall < timing_s) {
-      for (int k = 0; k < 64 && n < F.steps; ++k, ++n) stepper.step();
+      for (int k = 0; k < 64 && n < F.steps; ++k, ++n) stepper.step(k < 63 && n + 1 < F.steps);
       wall = std::chrono::duration<double>(Clock::now() - t1).count();
     }
     n -= n0;
