@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 #include "liquefy/measure.hpp"
@@ -100,14 +101,16 @@ TEST_CASE("sediment: a small bed is deposited, settles and is saved", "[initiali
 
 TEST_CASE("run ahead: the two half kicks in one pass give the same bits as the steps apart",
           "[cli][dem]") {
-  // The small layer with DPP, every grain written at 17 digits every 1 ms (4 snapshots). Run A
+  // The small layer with DPP, every grain written at 17 digits every 1 ms (5 snapshots of the
+  // grains and of the grid, t = 0 .. 4 ms), and a diagnostic every 7 steps. Run A
   // as it comes: between the diagnostics the steps run the next step's first half at the end of
   // the step before (performance.steps_run_ahead counts them). Run B adds a diagnostic due at
   // every step, so that no step runs ahead. Same outputs byte for byte, at 1 and 2 threads.
   const std::string dir = temp_dir("run-ahead");
   const std::string common = " --quiet --set fluid.plugin=dpp --set permeability.plugin=kozeny-carman"
                              " --set diagnostic.snap.plugin=snapshots"
-                             " --set diagnostic.snap.precision=17 --set diagnostic.snap.interval=0.001";
+                             " --set diagnostic.snap.precision=17 --set diagnostic.snap.interval=0.001"
+                             " --set diagnostic.seventh.plugin=compaction --set diagnostic.seventh.every=7";
   for (const char* threads : {"1", "2"}) {
     const std::string a = dir + "/a" + threads, b = dir + "/b" + threads;
     auto ra = cli("run " + kSmall + common + " --set solid.threads=" + threads + " --out " + a);
@@ -125,16 +128,24 @@ TEST_CASE("run ahead: the two half kicks in one pass give the same bits as the s
     const long long steps = static_cast<long long>(std::llround(0.004 / 2.66e-7));
     CHECK(ahead(sa) > steps / 2);  // most steps ran ahead (the guard's, every 16th, never do)
     CHECK(ahead(sb) == 0);
-    int files = 0;
-    for (const auto& e : fs::recursive_directory_iterator(a)) {
-      const auto ext = e.path().extension();
-      if (ext != ".vtp" && ext != ".vti" && e.path().filename() != "compaction.csv") continue;
-      const auto rel = fs::relative(e.path(), a).string();
+    const auto outputs = [](const std::string& run) {
+      std::set<std::string> files;
+      for (const auto& e : fs::recursive_directory_iterator(run)) {
+        const auto ext = e.path().extension();
+        if (ext == ".vtp" || ext == ".vti" || e.path().filename() == "compaction.csv" ||
+            e.path().filename() == "seventh.csv")
+          files.insert(fs::relative(e.path(), run).string());
+      }
+      return files;
+    };
+    const auto files = outputs(a);
+    CHECK(files == outputs(b));
+    CHECK(files.size() == 12);  // 5 + 5 snapshots, the compaction CSV, the every-7-steps CSV
+    for (const auto& rel : files) {
       INFO(threads << " threads: " << rel);
-      CHECK(slurp(e.path().string()) == slurp(b + "/" + rel));
-      ++files;
+      CHECK(slurp(a + "/" + rel) == slurp(b + "/" + rel));
     }
-    CHECK(files >= 9);  // 5 grain and 5 grid snapshots (t = 0 .. 4 ms) and the compaction CSV
+
   }
 }
 

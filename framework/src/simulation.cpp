@@ -490,6 +490,8 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
   // The whole state into RUN/checkpoint.bin (atomically: a kill leaves the previous one).
   const fs::path checkpoint_file = run_dir / "checkpoint.bin";
   auto write_checkpoint = [&] {
+    if (stepper.ahead())  // (a checkpoint holds a whole step's state)
+      throw Error("internal error: a checkpoint of a step that ran the next one's first half");
     const auto t0 = Clock::now();
     CheckpointFile c;
     c.add("meta", meta.empty() ? meta_state(I, F, run_dir) : meta);
@@ -588,15 +590,18 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
       // state in between: not the last step, no stop asked, no progress line (it flushes the
       // diagnostics' files), no diagnostic and no checkpoint due after it (the guard's steps the
       // stepper leaves out itself).
+      const auto checkpoint_due = [&](double time) {
+        return checkpoint_every > 0 && time >= next_checkpoint - 0.5 * I.dt;
+      };
       const bool run_ahead = k + 1 < steps && !g_stop_signal && (k & 1023) != 1023 &&
-                             !I.diags.due_after_step(w, I.dt) &&
-                             !(checkpoint_every > 0 && w.time + I.dt >= next_checkpoint - 0.5 * I.dt);
+                             !I.diags.due_after_step(w, I.dt) && !checkpoint_due(w.time + I.dt);
       stepper.step(run_ahead);
-      if (stepper.ahead() && I.diags.due_now(w, I.dt))  // (due_after_step and execute_due disagree)
-        throw Error("internal error: a diagnostic is due after a step that ran the next one's "
-                    "first half (step " + std::to_string(w.step) + ")");
+      // (the predictions above and what follows must agree: nothing may read a state run ahead)
+      if (stepper.ahead() && (I.diags.due_now(w, I.dt) || checkpoint_due(w.time) || (k & 1023) == 1023))
+        throw Error("internal error: a diagnostic, checkpoint or progress line is due after a step "
+                    "that ran the next one's first half (step " + std::to_string(w.step) + ")");
       I.diags.execute_due(w, I.dt);
-      if (checkpoint_every > 0 && w.time >= next_checkpoint - 0.5 * I.dt) {
+      if (checkpoint_due(w.time)) {
         const double due = next_checkpoint;
         while (next_checkpoint <= w.time + 0.5 * I.dt) next_checkpoint += checkpoint_every;
         if (due < F.duration - 0.5 * I.dt) {  // (none at the run's end: `check` counts the same)

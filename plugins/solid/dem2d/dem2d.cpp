@@ -471,7 +471,8 @@ class Dem2d final : public SolidModel {
 
   // The next step's first half in the same pass as this step's second half (one thread: after
   // the forces; the team: each thread on its grains right after their forces, as above). The
-  // next step's thread choice is made first, where its first_half would make it.
+  // next step's thread choice (first_half's adapt) is made here, before this step's forces: one
+  // call per step still, a phase early (thread counts change speed, not results).
   void forces_second_and_next_first_half(World& w, double dt) override {
     adapt();
     if (nt_ == 1) {
