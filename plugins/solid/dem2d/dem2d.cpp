@@ -289,6 +289,10 @@ void normals(A... a) {
 #undef LIQUEFY_KICK_BODY
 #undef LIQUEFY_KICK_PARAMS
 
+// The kicks the team's force job runs after each thread's pull: none, this step's second half,
+// or that and the next step's first half (run ahead).
+enum class Fused { None, Second, Both };
+
 class Dem2d final : public SolidModel {
  public:
   explicit Dem2d(const Params& p)
@@ -459,7 +463,12 @@ class Dem2d final : public SolidModel {
       second_half(w, dt);
       return;
     }
-    fused_kick_ = Fused::Second;
+    forces_with_kick(w, dt, Fused::Second);
+  }
+
+  // The team's force job with the kicks `mode` after each thread's pull.
+  void forces_with_kick(World& w, double dt, Fused mode) {
+    fused_kick_ = mode;
     try {
       compute_forces(w, dt);
     } catch (...) {
@@ -488,14 +497,7 @@ class Dem2d final : public SolidModel {
       dvy_.resize(w.size());
     }
     moved_ahead_.store(0, std::memory_order_relaxed);
-    fused_kick_ = Fused::Both;
-    try {
-      compute_forces(w, dt);
-    } catch (...) {
-      fused_kick_ = Fused::None;
-      throw;
-    }
-    fused_kick_ = Fused::None;
+    forces_with_kick(w, dt, Fused::Both);
     moved_ = moved_ahead_.load(std::memory_order_relaxed) != 0;
     forces_zeroed_ = true;
   }
@@ -1093,9 +1095,7 @@ class Dem2d final : public SolidModel {
   std::vector<double> slot_fx_, slot_fy_, slot_ft_, slot_ti_, slot_tj_;
   bool moved_ = false;
   bool forces_zeroed_ = false;
-  // the team's pull phase also kicks: this step's second half, or that and the next step's first
-  enum class Fused { None, Second, Both };
-  Fused fused_kick_ = Fused::None;
+  Fused fused_kick_ = Fused::None;  // the team's pull phase also kicks (Fused, above the class)
   std::atomic<int> moved_ahead_{0};  // Both: some grain moved beyond half the skin
   std::unique_ptr<Team> team_;  // team_size_ > 1
   SolidStats stats_;
