@@ -60,10 +60,19 @@ void DiagnosticSchedule::resume(World& w, const SolidModel& solid, const FluidMo
   sched.finish();
 }
 
+bool DiagnosticSchedule::due(const Entry& d, long long step, double time, double dt) {
+  return d.every > 0 ? step % d.every == 0 : time >= d.next - 0.5 * dt;
+}
+
+bool DiagnosticSchedule::any_due(long long step, double time, double dt) const {
+  for (const auto& d : entries)
+    if (due(d, step, time, dt)) return true;
+  return false;
+}
+
 void DiagnosticSchedule::execute_due(const World& w, double dt) {
   for (auto& d : entries) {
-    const bool due = d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * dt;
-    if (!due) continue;
+    if (!due(d, w.step, w.time, dt)) continue;
     const auto t0 = Clock::now();
     d.obj->execute(*d.ctx, d.series);
     seconds_ += std::chrono::duration<double>(Clock::now() - t0).count();
@@ -73,17 +82,11 @@ void DiagnosticSchedule::execute_due(const World& w, double dt) {
 }
 
 bool DiagnosticSchedule::due_now(const World& w, double dt) const {
-  for (const auto& d : entries)
-    if (d.every > 0 ? w.step % d.every == 0 : w.time >= d.next - 0.5 * dt) return true;
-  return false;
+  return any_due(w.step, w.time, dt);
 }
 
 bool DiagnosticSchedule::due_after_step(const World& w, double dt) const {
-  const long long step = w.step + 1;
-  const double time = w.time + dt;
-  for (const auto& d : entries)
-    if (d.every > 0 ? step % d.every == 0 : time >= d.next - 0.5 * dt) return true;
-  return false;
+  return any_due(w.step + 1, w.time + dt, dt);
 }
 
 void DiagnosticSchedule::flush(spdlog::logger& log) {

@@ -53,6 +53,9 @@ class DiagnosticSchedule {
   // run's status when it had none.
   void finish(Summary& summary, std::string& status, spdlog::logger& log);
   double seconds() const { return seconds_; }  // wall time in execute() [s]
+  // (one rule for execute_due and both predictions)
+  static bool due(const Entry& d, long long step, double time, double dt);
+  bool any_due(long long step, double time, double dt) const;
   // Checkpoints: each diagnostic's write() and CSV flushed, then its state ("diagnostic.NAME")
   // and the schedule's ("schedule": next times, CSV lengths and rows).
   void save(CheckpointFile& c);

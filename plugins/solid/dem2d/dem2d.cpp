@@ -204,19 +204,19 @@ __attribute__((noinline, noclone, target("avx2"))) double kick_avx2(LIQUEFY_KICK
 #endif
 
 // The touching pairs' normals: on entry nx, ny hold the separation (dx, dy) and ov the sum of
-// the radii; on exit nx, ny the unit normal and ov the overlap. The
-// arithmetic of the one-pass gather it replaced (d = sqrt(dx dx + dy dy), n = dx * (1 / d), rs - d), with no
-// branch: the square roots and divisions of successive contacts overlap, four at a time in the
-// AVX2 build (IEEE square root and division are correctly rounded in every width: same bits).
+// the radii; on exit nx, ny the unit normal and ov the overlap. The arithmetic of the one-pass
+// gather it replaced (d = sqrt(dx dx + dy dy), n = dx * (1 / d), rs - d), with no branch: the
+// square roots and divisions of successive contacts overlap, four at a time in the AVX2 build
+// (IEEE square root and division are correctly rounded in every width: same bits).
 #define LIQUEFY_NORMALS_PARAMS \
   std::size_t n, double *__restrict nx, double *__restrict ny, double *__restrict ov
-#define LIQUEFY_NORMALS_BODY                                  \
-  for (std::size_t c = 0; c < n; ++c) {                       \
+#define LIQUEFY_NORMALS_BODY                                   \
+  for (std::size_t c = 0; c < n; ++c) {                        \
     const double d = std::sqrt(nx[c] * nx[c] + ny[c] * ny[c]); \
-    const double inv = 1.0 / d;           \
-    nx[c] = nx[c] * inv;                  \
-    ny[c] = ny[c] * inv;                  \
-    ov[c] = ov[c] - d;                    \
+    const double inv = 1.0 / d;                                \
+    nx[c] = nx[c] * inv;                                       \
+    ny[c] = ny[c] * inv;                                       \
+    ov[c] = ov[c] - d;                                         \
   }
 
 __attribute__((noinline, noclone)) void normals_baseline(LIQUEFY_NORMALS_PARAMS) { LIQUEFY_NORMALS_BODY }
@@ -801,7 +801,11 @@ class Dem2d final : public SolidModel {
 
   // Per-thread ranges from the threads' shares of the work, one share for the slot phase
   // (gather, law, pushes and slot writes: a slot costs the same wherever it is) and one for the
-  // grain phases (the pull and the integration: a grain costs its list entries plus a constant).
+  // grain phases (the pull and the integration). The grain split's cost formula (list entries
+  // plus a constant) is scaled as it was before most grains stopped being pulled: at equal
+  // shares it starts the split at about a third of the grains, and the measured speeds move it
+  // (rebalance). A consistent formula (grain counts) measured slower: 6.02-6.17e7 against
+  // 6.17-6.50e7 particle-steps/s (docs/performance.md, "Threads: local grains").
   // With sorted grains pi_ ascends: each slot split is moved down to the first slot of the grain
   // that holds it as its i, so that no grain's i-slots are cut and most grains are local
   // (mark_local; a grain whose j-slots lie on the other side of a split is not); the grain split
@@ -838,7 +842,8 @@ class Dem2d final : public SolidModel {
   // slot order. A slot is written only where one of its grains is not local.
   void mark_local(std::size_t n, std::size_t np) {
     const auto nt = static_cast<std::size_t>(team_size_);
-    std::vector<std::uint8_t> local(n, 1);
+    std::vector<std::uint8_t>& local = local_;  // (a member: no allocation every 64 steps)
+    local.assign(n, 1);
     pulled_.resize(nt);
     for (std::size_t t = 0; t < nt; ++t) {
       pulled_[t].clear();
@@ -1092,6 +1097,7 @@ class Dem2d final : public SolidModel {
   static constexpr unsigned kLocalI = 1, kLocalJ = 2, kWritten = 4;  // slot flags
   std::vector<std::uint8_t> slot_flags_;  // per slot: its i local, its j local, force kept for a pull
   std::vector<std::vector<std::uint32_t>> pulled_;  // per thread: the grains it integrates that are not local
+  std::vector<std::uint8_t> local_;  // per grain, mark_local's scratch
   std::vector<double> slot_fx_, slot_fy_, slot_ft_, slot_ti_, slot_tj_;
   bool moved_ = false;
   bool forces_zeroed_ = false;
