@@ -2,7 +2,7 @@
 # roles and fields, not the paper's physics (that lives in plugins/ and the fluid toolkit).
 add_library(liquefy_core SHARED
   src/options.cpp src/scenario.cpp src/registry.cpp src/world.cpp src/output.cpp
-  src/simulation.cpp src/composition.cpp src/preflight.cpp src/schedule.cpp src/records.cpp src/stepper.cpp src/measure.cpp src/expression.cpp src/matrix.cpp src/matrix_run.cpp src/file_lock.cpp src/sha256.cpp src/law_checks.cpp src/checkpoint.cpp)
+  src/simulation.cpp src/composition.cpp src/preflight.cpp src/schedule.cpp src/records.cpp src/stepper.cpp src/measure.cpp src/expression.cpp src/matrix.cpp src/matrix_run.cpp src/file_lock.cpp src/sha256.cpp src/law_checks.cpp src/checkpoint.cpp src/files.cpp)
 add_custom_target(liquefy_commit_header
   COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/generated/liquefy_commit.hpp
           -P ${PROJECT_SOURCE_DIR}/cmake/version.cmake

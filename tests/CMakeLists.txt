@@ -14,7 +14,7 @@ add_executable(liquefy_tests
   main.cpp support.cpp
   test_contact_collision.cpp test_dem_integration.cpp test_plugins.cpp test_scenario.cpp
   test_hpp_driver_measure.cpp test_runs.cpp test_fluid.cpp test_diagnostics.cpp test_matrix.cpp
-  test_contact_laws.cpp test_composing.cpp test_bad_input.cpp test_checkpoint.cpp)
+  test_contact_laws.cpp test_composing.cpp test_bad_input.cpp test_checkpoint.cpp test_safety.cpp)
 target_link_libraries(liquefy_tests PRIVATE liquefy_core liquefy_pressure liquefy_warnings Catch2::Catch2)
 target_compile_definitions(liquefy_tests PRIVATE
   LIQUEFY_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
@@ -91,6 +91,10 @@ add_test(NAME run_interrupt COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-interrupt.
 add_test(NAME run_resume COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-resume.sh $<TARGET_FILE:liquefy>
          ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/resume-test)
 # A disk that fills up during a run: a summary with its status, CSVs cut to whole rows (root).
+# Issue 27: --force replaces only run folders, outputs stay inside the run folder, titles
+# round-trip through kill and resume, a failed set-up leaves a status.
+add_test(NAME run_folder_safety COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-safety.sh $<TARGET_FILE:liquefy>
+         ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/safety-test)
 add_test(NAME full_disk COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-full-disk.sh $<TARGET_FILE:liquefy>
          ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/full-disk-test)
 set_tests_properties(full_disk PROPERTIES SKIP_RETURN_CODE 77)

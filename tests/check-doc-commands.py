@@ -14,10 +14,11 @@ drift from the CLI. In each fenced code block, a line starting with `build/bin/l
                          on real data in plot_tools, plot_matrix, work_precision, ...)
 
    check-doc-commands.py SOURCE_DIR CLI SCRATCH DOC..."""
-import os, re, shlex, subprocess, sys, time
+import os, re, shlex, shutil, subprocess, sys, time
 
 src, cli, scratch = sys.argv[1:4]
 docs = sys.argv[4:]
+shutil.rmtree(scratch, ignore_errors=True)  # (run folders of an earlier build: --force replaces only marked ones)
 os.makedirs(scratch, exist_ok=True)
 usage = subprocess.run([cli, "--help"], capture_output=True, text=True).stdout
 fails, ran = [], 0

@@ -2,7 +2,7 @@
 # CTest full_disk: a run whose disk fills up part way (a 320 KiB tmpfs) stops with a message
 # naming the file and the cause, keeps a summary.json whose status says so (its space was set
 # aside before the first output), and CSVs cut back to their last whole row; a disk too small
-# for that reserve is refused before the run starts, leaving no partial files. Needs root (it
+# for that reserve is refused before the run folder is made (no folder without a status). Needs root (it
 # mounts tmpfs on this machine only): skipped otherwise.
 # usage: check-full-disk.sh LIQUEFY_CLI SOURCE_DIR WORK_DIR
 set -euo pipefail
@@ -36,7 +36,8 @@ rc=0
 "$cli" run "$src/tests/data/small-layer.ini" --set run.duration=5 --out "$work/disk/run" --quiet \
   > "$work/small.log" 2>&1 || rc=$?
 [[ $rc -ne 0 ]] || { cat "$work/small.log"; echo "a run on a disk without room for its summary started"; exit 1; }
-grep -q "cannot write $work/disk/run/summary.json (permission denied or disk full)" "$work/small.log" ||
+grep -q "cannot start a run in $work/disk/run: .* KiB free on its disk, less than the 272 KiB a run sets aside first" "$work/small.log" ||
   { cat "$work/small.log"; exit 1; }
-if ls "$work/disk/run/" | grep -q "tmp"; then echo "a partial temporary file was left"; exit 1; fi
+# refused before the folder is made: nothing there, no folder without a status
+[[ ! -e "$work/disk/run" ]] || { ls -la "$work/disk/run"; echo "a run refused for room left its folder"; exit 1; }
 echo "full disk ok"

@@ -22,10 +22,10 @@ std::string layer_with(const std::string& tag, const std::string& extra_row) {
 }  // namespace
 
 TEST_CASE("a packing grain far outside the layer is refused naming its line", "[errors][packing]") {
-  auto r = cli("check " + layer_with("far", "0 9999 0.05 -1e6 0.004 0 0 0 0") + " --calibrate 0");
+  auto r = cli("check " + layer_with("far", "0 9999 0.05 1e6 0.004 0 0 0 0") + " --calibrate 0");
   INFO(r.out);
   CHECK(r.status == 1);
-  CHECK(r.out.find("packing.txt:172: a grain at y = -1000000") != std::string::npos);
+  CHECK(r.out.find("packing.txt:172: a grain at y = 1000000") != std::string::npos);
   CHECK(r.out.find("far outside the layer") != std::string::npos);
 }
 
@@ -66,7 +66,9 @@ TEST_CASE("a forced run keeps the old run until the new one has started", "[erro
   INFO(failing.out);
   CHECK(failing.status == 1);
   CHECK(failing.out.find("no wall grains") != std::string::npos);
-  CHECK(failing.out.find("the old run folder") != std::string::npos);
+  // (refused by the dry set-up, before the folder is touched: `check` says the same)
+  CHECK(cli("check " + small + " --set initializer.file=" + dir + "/free.txt --calibrate 0").out.find("no wall grains") !=
+        std::string::npos);
   CHECK(slurp(dir + "/run/summary.json") == before);  // the old run, untouched
   auto again = cli("run " + small + " --set run.duration=0.001 --out " + dir + "/run --force --quiet");
   CHECK(again.status == 0);

@@ -552,23 +552,21 @@ TEST_CASE("bad diagnostic input is refused before the run starts", "[diagnostic]
     CHECK(r.status != 0);
     CHECK_THAT(r.out, Contains("cannot create the run folder " + blocker + "/run"));
   }
-  SECTION("unwritable snapshot folder (absolute): refused by check, before the run folder exists") {
+  SECTION("a snapshot folder outside the run folder (absolute): refused, before the run folder exists") {
     const Result r = cli("run " + small + " --quiet --out " + dir + "/run" +
                          " --set diagnostic.s.plugin=snapshots --set diagnostic.s.folder=" + blocker + "/snaps");
     CHECK(r.status != 0);
     CHECK_THAT(r.out, Contains("[diagnostic.s] folder = " + blocker + "/snaps") &&
-                          Contains("cannot write snapshots under " + blocker + " (not a directory)"));
+                          Contains("an absolute path (outputs stay inside the run folder)"));
     CHECK_FALSE(fs::exists(dir + "/run"));
   }
-  SECTION("unwritable snapshot folder (inside the run folder): refused at start, before the first step") {
-    // resolved.ini is a file in the run folder: start() cannot create a folder under it
+  SECTION("a snapshot folder under one of the run folder's files: refused, before the run folder exists") {
+    // resolved.ini is a file in the run folder: no folder can be made under it
     const Result r = cli("run " + small + " --quiet --out " + dir + "/run2" +
                          " --set diagnostic.s.plugin=snapshots --set diagnostic.s.folder=resolved.ini/x");
     CHECK(r.status != 0);
-    CHECK_THAT(r.out, Contains("[diagnostic.s] folder = resolved.ini/x") && Contains("cannot write snapshots"));
-    // the summary says why (its space was reserved before the diagnostics started)
-    CHECK_THAT(slurp(dir + "/run2/summary.json"), Contains("\"status\": \"failed before the first step: ") &&
-                                                      Contains("cannot write snapshots"));
+    CHECK_THAT(r.out, Contains("[diagnostic.s] folder = resolved.ini/x") && Contains("is a file of the run folder"));
+    CHECK_FALSE(fs::exists(dir + "/run2"));
   }
   SECTION("list options: trailing comma, non-finite values") {
     Result r = cli("check " + small + dpp + " --set diagnostic.p.plugin=probes --set diagnostic.p.depths=0.03,");

@@ -6,6 +6,7 @@
 #include <map>
 
 #include "liquefy/error.hpp"
+#include "liquefy/files.hpp"
 #include "liquefy/law_checks.hpp"
 #include "liquefy/matrix_run.hpp"
 #include "liquefy/registry.hpp"
@@ -240,6 +241,11 @@ int main(int argc, char** argv) {
       if (vm.count("set")) o.sets = vm["set"].as<std::vector<std::string>>();
       for (const auto& s : o.sets)
         if (s.find('\'') != std::string::npos) throw Error("--set " + s + ": quotes are not allowed in matrix overrides");
+      for (const auto& s : o.sets)
+        for (unsigned char c : s)
+          if (c < 0x20 || c == 0x7f)
+            throw Error("--set " + escape_value(s) + ": control characters (newline, tab, ...) are not allowed in "
+                        "matrix overrides (the matrix folder records them on one line)");
       if (vm.count("only")) o.only = vm["only"].as<std::vector<std::string>>();
       if (!o.only.empty() && (vm.count("cell") || vm.count("cell-index") || vm.count("gather")))
         throw Error("matrix: --only selects cells for a run, --submit or --list, not for --cell or --gather");
@@ -318,7 +324,7 @@ int main(int argc, char** argv) {
         Simulation sim(resolved, registry, log);
         const double budget = vm.count("calibrate") ? vm["calibrate"].as<double>() : 1.0;
         if (!(budget >= 0) || budget > 3600) throw Error("--calibrate: expected 0 to 3600 seconds");
-        if (budget > 0) sim.calibrate(budget);
+        sim.calibrate(budget);  // (0: the run's set-up, dry, without stepping)
         std::cout << sim.check_report();
         return 0;
       }
@@ -328,6 +334,9 @@ int main(int argc, char** argv) {
     std::cerr << "liquefy: unknown command '" << cmd << "'\n" << kUsage;
     return 2;
   } catch (const Error& e) {
+    std::cerr << "liquefy: error: " << e.what() << "\n";
+    return 1;
+  } catch (const std::filesystem::filesystem_error& e) {  // a name the system refused (too long, a loop)
     std::cerr << "liquefy: error: " << e.what() << "\n";
     return 1;
   } catch (const std::exception& e) {

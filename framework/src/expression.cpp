@@ -26,7 +26,15 @@ class Parser {
  public:
   Parser(const std::string& text, const std::string& where) : s_(text), where_(where) {}
 
+  // Bounds (a matrix expression is a line; a parser and evaluator that recurse must not run out
+  // of stack on a hostile one): its length, and how deep brackets and unary operators nest.
+  static constexpr std::size_t kMaxLength = 4096;
+  static constexpr int kMaxDepth = 64;
+
   NodeP parse() {
+    if (s_.size() > kMaxLength)
+      throw Error(where_ + ": an expression of " + std::to_string(s_.size()) + " characters, more than " +
+                  std::to_string(kMaxLength));
     NodeP n = parse_or();
     skip();
     if (i_ != s_.size()) fail("unexpected '" + s_.substr(i_, 1) + "'");
@@ -94,6 +102,12 @@ class Parser {
     }
   }
   NodeP parse_unary() {
+    struct Deeper {
+      int& d;
+      explicit Deeper(int& x) : d(x) { ++d; }
+      ~Deeper() { --d; }
+    } deeper(depth_);
+    if (depth_ > kMaxDepth) fail("brackets and unary operators nested more than " + std::to_string(kMaxDepth) + " deep");
     if (eat("-")) return make(Node::Unary, "-", {parse_unary()});
     if (eat("not") || (word_at("!") && !word_at("!=") && eat("!")))
       return make(Node::Unary, "not", {parse_unary()});
@@ -166,6 +180,7 @@ class Parser {
   const std::string& s_;
   const std::string& where_;
   std::size_t i_ = 0;
+  int depth_ = 0;
 };
 
 struct Evaluator {

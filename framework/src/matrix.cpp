@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "liquefy/error.hpp"
+#include "liquefy/files.hpp"
 
 namespace fs = std::filesystem;
 
@@ -37,14 +38,18 @@ struct Section {
 // The scenario files' syntax, kept with line numbers: `[section]`, `key = value`, comments from
 // '#' and lines starting with ';', a key given twice in one section is an error.
 std::vector<Section> read_ini(const fs::path& file) {
-  std::ifstream in(file);
-  if (!in) throw Error(file.string() + ": cannot open matrix file (no such file or unreadable)");
+  std::istringstream in(read_input_file(file, "matrix file", kMaxScenarioBytes));
   std::vector<Section> out;
   std::string line;
   int n = 0;
   while (std::getline(in, line)) {
     ++n;
-    std::string s = trim(line.substr(0, line.find('#')));
+    std::size_t hash = std::string::npos;  // the comment: the first '#' no '\\' escapes
+    for (std::size_t k = 0; k < line.size() && hash == std::string::npos; ++k) {
+      if (line[k] == '\\') ++k;
+      else if (line[k] == '#') hash = k;
+    }
+    std::string s = trim(line.substr(0, hash));
     if (s.empty() || s[0] == ';') continue;
     const std::string where = file.string() + ":" + std::to_string(n);
     if (s.front() == '[') {
@@ -64,7 +69,12 @@ std::vector<Section> read_ini(const fs::path& file) {
     if (out.empty())
       throw Error(where + ": key '" + trim(s.substr(0, eq)) +
                   "' outside any section (a matrix file starts with [matrix])");
-    Entry e{trim(s.substr(0, eq)), trim(s.substr(eq + 1)), n};
+    Entry e{trim(s.substr(0, eq)), "", n};
+    try {
+      e.value = unescape_value(trim(s.substr(eq + 1)));  // (the scenario files' escapes)
+    } catch (const Error& err) {
+      throw Error(where + ": " + e.key + ": " + err.what());
+    }
     for (const auto& prev : out.back().entries)
       if (prev.key == e.key)
         throw Error(where + ": key '" + e.key + "' in [" + out.back().name +

@@ -5,6 +5,7 @@
 #include <fnmatch.h>
 #include <signal.h>
 #include <sys/wait.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -27,6 +28,7 @@
 #include "build_files.hpp"
 #include "liquefy/error.hpp"
 #include "liquefy/file_lock.hpp"
+#include "liquefy/files.hpp"
 #include "liquefy/plugin.hpp"
 #include "liquefy/registry.hpp"
 #include "liquefy/simulation.hpp"
@@ -507,8 +509,20 @@ std::string file_hash(const fs::path& p) {
   return it->second;
 }
 
-// Input files change between calls (a stage rewrites its packing): never cached.
-std::string file_hash_uncached(const fs::path& p) { return hex(fnv1a(read_file(p))); }
+// Input files change between calls (a stage rewrites its packing): cached by their name with
+// the identity of their bytes on disk (device, inode, size, modification time in ns), so that a
+// file rewritten is hashed again while a matrix of 100 000 cells on one packing reads it once.
+std::string file_hash_uncached(const fs::path& p) {
+  struct stat st {};
+  if (::stat(p.c_str(), &st) != 0) return hex(fnv1a(read_file(p)));
+  std::ostringstream id;
+  id << p.string() << '\n' << st.st_dev << ' ' << st.st_ino << ' ' << st.st_size << ' ' << st.st_mtim.tv_sec << '.'
+     << st.st_mtim.tv_nsec << ' ' << st.st_ctim.tv_sec << '.' << st.st_ctim.tv_nsec;
+  static std::map<std::string, std::string> cache;
+  auto [it, fresh] = cache.emplace(id.str(), "");
+  if (fresh) it->second = hex(fnv1a(read_file(p)));
+  return it->second;
+}
 
 }  // namespace
 
@@ -955,7 +969,15 @@ int run_one_cell(const Matrix& m, const MatrixCell& c, const Folder& f, const Pl
     }
   }
   if (!resumed) try {
-    // A stale folder (other inputs, or a run that stopped) is the matrix's own: replaced.
+    // A stale folder (other inputs, or a run that stopped) is the matrix's own: replaced, when it
+    // is a run folder (its marker) or holds only the cell's record; anything else is refused.
+    if (fs::symlink_status(dir, ec).type() != fs::file_type::not_found) {
+      bool record_only = fs::is_directory(fs::symlink_status(dir, ec));
+      if (record_only)
+        for (const auto& e : fs::directory_iterator(dir, ec))
+          if (e.path().filename() != "cell.json") record_only = false;
+      if (!record_only) check_replaceable(dir, "matrix cell " + c.stage + "/" + c.name);
+    }
     fs::remove_all(dir, ec);
     if (ec) throw Error("cannot replace the cell folder " + dir.string() + ": " + ec.message());
     Summary s = run_resolved(p.resolved, reg, dir, false, true);

@@ -7,10 +7,13 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <map>
+#include <mutex>
 #include <iomanip>
 #include <sstream>
 
 #include "liquefy/error.hpp"
+#include "liquefy/files.hpp"
 #include "liquefy/file_lock.hpp"
 #include "liquefy/state.hpp"
 #include "liquefy/world.hpp"
@@ -288,9 +291,29 @@ void Summary::reserve(const fs::path& file, std::size_t bytes) {
 
 // ------------------------------------------------------------------ packings
 
+static Packing parse_packing(const fs::path& file);
+
+// Parsed packings, by name and the identity of the bytes on disk (device, inode, size, times in
+// ns): a matrix of many cells on one packing parses it once; a file rewritten is read again.
 Packing read_packing(const fs::path& file) {
-  std::ifstream in(file);
-  if (!in) throw Error(file.string() + ": cannot open packing file (no such file or unreadable)");
+  struct stat st {};
+  if (::stat(file.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return parse_packing(file);
+  std::ostringstream id;
+  id << fs::absolute(file).string() << '\n' << st.st_dev << ' ' << st.st_ino << ' ' << st.st_size << ' '
+     << st.st_mtim.tv_sec << '.' << st.st_mtim.tv_nsec << ' ' << st.st_ctim.tv_sec << '.' << st.st_ctim.tv_nsec;
+  static std::mutex mutex;
+  static std::map<std::string, Packing> cache;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto it = cache.find(id.str());
+  if (it != cache.end()) return it->second;
+  Packing p = parse_packing(file);
+  if (cache.size() >= 16) cache.clear();  // (a bounded cache: a few packings per process)
+  cache.emplace(id.str(), p);
+  return p;
+}
+
+static Packing parse_packing(const fs::path& file) {
+  std::istringstream in(read_input_file(file, "packing file", kMaxPackingBytes));
   Packing p;
   std::string line;
   int n = 0;

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "liquefy/error.hpp"
+#include "liquefy/files.hpp"
 #include "simulation_impl.hpp"
 
 namespace liquefy {
@@ -19,29 +20,21 @@ namespace fs = std::filesystem;
 static constexpr double kAssumedParticleStepsPerSecond = 4.0e7;
 
 // [run] save_packing names a file the run writes at its end: refused now, not after the run,
-// when it cannot be one. A relative name lands in the (new) run folder; an absolute one must
-// not exist yet and its folder must.
+// when it cannot be one. It is a file of the (new) run folder: a safe bare name (letters,
+// digits, '_', '-', '.'), not one of the folder's own files.
 static void check_save_packing(const Params& run) {
   const std::string& sp = run.string("save_packing");
   if (sp.empty()) return;
-  const fs::path p(sp);
-  const std::string name = p.filename().string();
-  if (name.empty() || name == "." || name == "..")
-    run.fail("save_packing", "'" + sp + "' names a folder, not a file");
-  if (!p.is_absolute()) {
-    if (!p.parent_path().empty())
-      run.fail("save_packing", "'" + sp + "': a relative name is a file of the run folder (no folder part); "
-                               "give an absolute path to write elsewhere");
-    if (name == "summary.json" || name == "resolved.ini" || name == "log.txt" || name == "snapshots")
-      run.fail("save_packing", "'" + sp + "' is one of the run folder's own files");
-  } else {
-    std::error_code ec;
-    if (fs::exists(p, ec))
-      run.fail("save_packing", "'" + sp + "' exists; the run would not overwrite it at its end");
-    if (!fs::is_directory(p.parent_path(), ec))
-      run.fail("save_packing", "'" + sp + "': the folder " + p.parent_path().string() +
-                               " does not exist (or cannot be read)");
-  }
+  if (!sp.empty() && sp.front() == '/')
+    run.fail("save_packing", "'" + sp + "': an absolute path; the packing is written inside the run folder "
+                             "(give a file name, and copy it from there)");
+  if (sp.find('/') != std::string::npos)
+    run.fail("save_packing", "'" + sp + "': a file of the run folder is a bare name (no folder part)");
+  if (const std::string why = unsafe_name(sp); !why.empty())
+    run.fail("save_packing", "'" + sp + "': " + why);
+  if (sp == "summary.json" || sp == "resolved.ini" || sp == "log.txt" || sp == "snapshots" ||
+      sp == "checkpoint.bin" || (sp.size() > 4 && sp.substr(sp.size() - 4) == ".csv"))
+    run.fail("save_packing", "'" + sp + "' is one of the run folder's own files");
 }
 
 void preflight(Simulation::Impl& I, CheckFigures& F) {
@@ -109,6 +102,15 @@ void preflight(Simulation::Impl& I, CheckFigures& F) {
     I.run.fail("duration", m.str());
   }
   F.steps = static_cast<long long>(std::ceil(F.duration / F.dt - 1e-9));
+  // duration = 0 is a run of the initializer alone (a preparation that saves its packing); any
+  // other duration must make at least one step.
+  if (F.duration > 0 && F.steps < 1) {
+    std::ostringstream m;
+    m << "dt = " << F.dt << " s is longer than the run's duration " << F.duration
+      << " s: the run would take 0 steps (give a dt below the duration, or duration = 0 for a "
+         "run of the initializer alone)";
+    I.run.fail(F.dt_auto ? "duration" : "dt", m.str());
+  }
   F.estimated_rate = kAssumedParticleStepsPerSecond;
   if (I.fluid) {
     const Params& fp = s.find("fluid")->params;

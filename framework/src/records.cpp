@@ -1,6 +1,7 @@
 // Run records: the run folder (one writer, --force, resolved.ini, the log) and summary.json's
 // records of what ran — scenario, composition, build and plugin libraries with their digests,
 // the time step — and of how it went: status, grains, performance.
+#include <spdlog/sinks/null_sink.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 
 #include <cmath>
@@ -14,6 +15,7 @@
 #include "liquefy/checkpoint.hpp"
 #include "liquefy/error.hpp"
 #include "liquefy/file_lock.hpp"
+#include "liquefy/files.hpp"
 #include "liquefy/version.hpp"
 #include "sha256.hpp"
 #include "simulation_impl.hpp"
@@ -115,12 +117,43 @@ Summary run_scenario(const RunRequest& req, const PluginRegistry& registry) {
   return run_resolved(resolved, registry, out, req.force, req.quiet);
 }
 
+// The space a run sets aside for its summary.json before any output (Summary::reserve), and
+// the room it asks of the disk before it makes the folder: the reserve, its log and resolved.ini.
+constexpr long double kRoomNeeded = kSummaryReserve + 16 * 1024;
+
+namespace {
+
+// A run folder whose set-up failed after it was made keeps a summary saying so (unless the
+// run wrote its own status already): never a folder with no status, or with "started".
+void record_setup_failure(const fs::path& out, const Summary& base, const std::string& why) {
+  std::error_code ec;
+  const fs::path sj = out / "summary.json";
+  if (fs::is_regular_file(sj, ec)) {
+    std::ifstream in(sj);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (text.find("\"status\": \"started") == std::string::npos && text.find("\"status\"") != std::string::npos)
+      return;  // (the run's own: "failed before the first step: ...")
+  }
+  Summary s = base;
+  s.set("status", "failed before the first step: " + why);
+  s.write(sj);
+}
+
+}  // namespace
+
 Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& registry,
                      const fs::path& out, bool force, bool quiet) {
   auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
   auto log = std::make_shared<spdlog::logger>("liquefy", console);
   if (quiet) console->set_level(spdlog::level::warn);  // the console only: log.txt keeps everything
   Simulation sim(resolved, registry, log);  // validates everything before the folder exists
+  {
+    // ...and the set-up `check` runs, dry (initializer, solid, driver, fluid grid): a scene the
+    // run would refuse before its first step is refused before its folder exists, as by check
+    auto silent = std::make_shared<spdlog::logger>("liquefy-setup", std::make_shared<spdlog::sinks::null_sink_mt>());
+    Simulation dry(resolved, registry, silent);
+    dry.calibrate(0);
+  }
 
   // One run per folder: a second run, even with --force, never replaces or mixes into a folder
   // that a running run holds (flock on RUN/.run.lock, released when that process ends).
@@ -130,16 +163,25 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
       throw Error("run folder " + out.string() + " is in use by a running run; wait for it or use --out DIR");
     return lock;
   };
+  std::error_code sec;
+  const bool existed = fs::symlink_status(out, sec).type() != fs::file_type::not_found;
+  if (existed && !force)
+    throw Error("run folder " + out.string() + " exists; pass --force to replace it or --out DIR to write elsewhere");
+  // --force replaces a run folder only (its marker, written first by the run that made it):
+  // never a file, a symlink or a folder of the user's.
+  if (existed) check_replaceable(out, "--force");
+  if (const long double room = free_bytes_at(out.parent_path().empty() ? fs::path(".") : out.parent_path());
+      room >= 0 && room < kRoomNeeded)
+    throw Error("cannot start a run in " + out.string() + ": " + std::to_string(static_cast<long long>(room / 1024)) +
+                " KiB free on its disk, less than the " + std::to_string(static_cast<long long>(kRoomNeeded / 1024)) +
+                " KiB a run sets aside first (its summary, log and resolved.ini); choose another with --out DIR");
   // --force keeps the old run until the new one has started: it is moved aside
   // (OUT.replaced-PID), removed once the new run is past its initialisation, and moved back if
   // the new run fails before that.
   fs::path old;
-  if (fs::exists(out)) {
-    if (!force)
-      throw Error("run folder " + out.string() +
-                  " exists; pass --force to replace it or --out DIR to write elsewhere");
+  if (existed) {
     std::optional<FileLock> old_lock;
-    if (fs::is_directory(out)) old_lock.emplace(lock_folder());  // refuses a folder a running run holds
+    old_lock.emplace(lock_folder());  // refuses a folder a running run holds
     fs::path aside = out;
     aside += ".replaced-" + std::to_string(::getpid());
     std::error_code rec;
@@ -147,27 +189,38 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
     if (rec) throw Error("cannot move the old run folder " + out.string() + " aside: " + rec.message());
     old = aside;
   }
+  bool started = false;
   auto restore = [&] {
-    if (old.empty()) return;
+    if (old.empty()) return false;
     std::error_code e1, e2;
     fs::remove_all(out, e1);
     fs::rename(old, out, e2);
     if (!e2) log->warn("the old run folder {} is kept (the new run failed before it started)", out.string());
+    return true;
   };
   auto drop_old = [&] {
+    started = true;
     if (old.empty()) return;
     std::error_code e;
     fs::remove_all(old, e);
     if (e) log->warn("could not remove the replaced run folder {}: {}", old.string(), e.message());
     old.clear();
   };
+  bool made = false;
+  Summary base;  // what a set-up failure's summary records
+  base.set("scenario", resolved.file.string());
+  base.set("title", resolved.find("run") ? resolved.find("run")->params.string("title") : std::string());
   try {
     std::error_code ec;
     fs::create_directories(out, ec);
     if (ec)
       throw Error("cannot create the run folder " + out.string() + ": " + ec.message() +
                   " (choose another with --out DIR)");
+    made = true;
+    write_run_marker(out);  // first: the folder is a run's from here on
     const FileLock held = lock_folder();
+    // the summary's space next, so that a set-up failure below still leaves a status
+    Summary::reserve(out / "summary.json", kSummaryReserve);
     {
       std::ofstream ini(out / "resolved.ini");
       ini << resolved.to_ini();
@@ -180,9 +233,24 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
     log->info("run folder {}", out.string());
     std::istringstream rep(sim.check_report());
     for (std::string line; std::getline(rep, line);) log->info("{}", line);
-    return sim.run(out, drop_old);
-  } catch (...) {
-    restore();  // only while the old run is still aside: the new one never started
+    try {
+      return sim.run(out, drop_old);
+    } catch (const std::exception& e) {
+      if (!started && old.empty()) log->error("the run failed before its first step: {}", e.what());
+      throw;
+    }
+  } catch (const std::exception& e) {
+    // only while the old run is still aside: the new one never started, the old one comes back
+    if (restore()) throw;
+    if (made && !started) {
+      try {
+        record_setup_failure(out, base, e.what());
+      } catch (const std::exception&) {
+        // no room even for the summary: the folder holds nothing of use and goes (it is ours, new)
+        std::error_code rm;
+        fs::remove_all(out, rm);
+      }
+    }
     throw;
   }
 }

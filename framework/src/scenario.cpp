@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "liquefy/error.hpp"
+#include "liquefy/files.hpp"
 #include "liquefy/plugin.hpp"
 #include "liquefy/registry.hpp"
 
@@ -40,8 +41,8 @@ const OptionSet& run_options() {
         .real("gravity", 9.81, "m/s^2", "Gravitational acceleration (acts along -y)",
               Range::non_negative())
         .string("save_packing", "",
-                "Write the grains to this packing file after the run (relative to the run folder "
-                "unless absolute); empty = none")
+                "Write the grains to this packing file of the run folder after the run (a bare "
+                "file name); empty = none")
         .real("max_speed", 50.0, "m/s",
               "A free grain faster than this stops the run as a blow-up (checked every 16 steps "
               "with non-finite positions, velocities and pore pressures)",
@@ -69,16 +70,33 @@ std::string trim(const std::string& s) {
   return s.substr(b, e - b + 1);
 }
 
-// Line numbers of "section.key" in a file, and a syntax check with line numbers (Program_options
-// reports syntax errors without one).
-std::map<std::string, int> scan_lines(const fs::path& file, const std::string& text) {
-  std::map<std::string, int> lines;
+// Where a line's comment starts: the first '#' that no '\\' escapes (npos: none).
+std::size_t comment_start(const std::string& line) {
+  for (std::size_t k = 0; k < line.size(); ++k) {
+    if (line[k] == '\\') ++k;
+    else if (line[k] == '#') return k;
+  }
+  return std::string::npos;
+}
+
+struct IniEntry {
+  std::string full, value;  // "section.key", the value with its escapes resolved
+  int line;
+};
+
+// The scenario syntax, with line numbers: `[section]`, `key = value`, comments from an
+// unescaped '#' and lines starting with ';', a key given twice in one section is an error;
+// values are trimmed and their escapes (\\ \n \r \t \# \xHH) resolved. `lines` gets each
+// "section.key" and each "[section]" header's line.
+std::vector<IniEntry> parse_ini(const fs::path& file, const std::string& text,
+                                std::map<std::string, int>& lines) {
+  std::vector<IniEntry> out;
   std::istringstream in(text);
   std::string line, section;
   int n = 0;
   while (std::getline(in, line)) {
     ++n;
-    std::string s = trim(line.substr(0, line.find('#')));
+    std::string s = trim(line.substr(0, comment_start(line)));
     if (s.empty() || s[0] == ';') continue;
     if (s.front() == '[') {
       if (s.back() != ']' || s.size() < 3)
@@ -98,39 +116,43 @@ std::map<std::string, int> scan_lines(const fs::path& file, const std::string& t
       throw Error(file.string() + ":" + std::to_string(n) + ": key '" + key + "' in [" + section +
                   "] given twice (first on line " + std::to_string(lines[full]) + ")");
     lines[full] = n;
+    std::string value;
+    try {
+      value = unescape_value(trim(s.substr(eq + 1)));
+    } catch (const Error& e) {
+      throw Error(file.string() + ":" + std::to_string(n) + ": [" + section + "] " + key + ": " + e.what());
+    }
+    out.push_back({full, std::move(value), n});
   }
-  return lines;
+  return out;
 }
 
+// An `extends` chain deeper than this is refused (a real one is two or three files deep).
+constexpr std::size_t kMaxExtendsDepth = 32;
+
 void load_into(const fs::path& file, RawScenario& out, std::vector<fs::path>& stack) {
-  fs::path canon = fs::weakly_canonical(file);
+  std::error_code cec;
+  fs::path canon = fs::weakly_canonical(file, cec);
+  if (cec) canon = fs::absolute(file, cec).lexically_normal();
   if (std::find(stack.begin(), stack.end(), canon) != stack.end())
     throw Error(file.string() + ": 'extends' cycle: this file extends itself through its bases");
-  std::ifstream in(file);
-  if (!in) throw Error(file.string() + ": cannot open scenario file (no such file or unreadable)");
-  std::stringstream buf;
-  buf << in.rdbuf();
-  const std::string text = buf.str();
-  auto lines = scan_lines(file, text);
-
-  std::istringstream pin(text);
-  po::parsed_options parsed(nullptr);
-  try {
-    parsed = po::parse_config_file(pin, po::options_description(), /*allow_unregistered=*/true);
-  } catch (const po::error& e) {
-    throw Error(file.string() + ": " + e.what());
-  }
+  if (stack.size() >= kMaxExtendsDepth)
+    throw Error(file.string() + ": 'extends' chain more than " + std::to_string(kMaxExtendsDepth) +
+                " files deep (from " + stack.front().string() + ")");
+  const std::string text = read_input_file(file, "scenario file", kMaxScenarioBytes);
+  std::map<std::string, int> lines;
+  const std::vector<IniEntry> parsed = parse_ini(file, text, lines);
   std::map<std::string, std::map<std::string, RawValue>> mine;
   std::map<std::string, int> empty_line;
   std::vector<std::string> order;
   std::string base;
-  for (const auto& opt : parsed.options) {
-    const std::string& full = opt.string_key;
-    std::string value = opt.value.empty() ? "" : trim(opt.value.front());
+  for (const auto& opt : parsed) {
+    const std::string& full = opt.full;
+    const std::string& value = opt.value;
     auto dot = full.rfind('.');
     std::string section = dot == std::string::npos ? "" : full.substr(0, dot);
     std::string key = dot == std::string::npos ? full : full.substr(dot + 1);
-    int line = lines.count(full) ? lines[full] : 0;
+    int line = opt.line;
     if (section.empty()) {
       if (key != "extends")
         throw Error(file.string() + ":" + std::to_string(line) + ": key '" + key +
@@ -153,10 +175,11 @@ void load_into(const fs::path& file, RawScenario& out, std::vector<fs::path>& st
   }
   if (!base.empty()) {
     fs::path bp = fs::path(base).is_absolute() ? fs::path(base) : file.parent_path() / base;
-    if (!fs::exists(bp))
+    std::error_code bec;
+    if (!fs::exists(bp, bec))
       throw Error(file.string() + ":" + std::to_string(lines["extends"]) + ": extends = " + base +
                   ": base scenario not found (looked for " + bp.string() + ")");
-    if (!fs::is_regular_file(bp))
+    if (!fs::is_regular_file(bp, bec))
       throw Error(file.string() + ":" + std::to_string(lines["extends"]) + ": extends = " + base +
                   ": not a scenario file (" + bp.string() + " is a folder or a device)");
     stack.push_back(canon);
@@ -319,6 +342,9 @@ Params parse_section(const std::string& section, const OptionSet& options,
       case OptionType::Real:
         v = vm[spec.name].as<double>();
         if (!std::isfinite(std::get<double>(v))) throw bad("a finite real number");
+        // a denormal (below 2.2e-308) is no physical value; it turns derived figures into inf
+        if (std::fpclassify(std::get<double>(v)) == FP_SUBNORMAL)
+          throw bad("a real number that is 0 or of magnitude at least 2.2e-308 (this one is a denormal)");
         break;
       case OptionType::Integer: v = vm[spec.name].as<long long>(); break;
       case OptionType::Boolean: v = vm[spec.name].as<bool>(); break;
@@ -390,7 +416,7 @@ std::string ResolvedScenario::to_ini() const {
   std::ostringstream o;
   o << "# Fully resolved scenario (every key, defaults included). Re-run with:\n"
     << "#   liquefy run resolved.ini\n"
-    << "# Source: " << file.string() << "\n";
+    << "# Source: " << escape_value(file.string()) << "\n";
   for (const auto& s : sections) {
     o << "\n[" << s.name << "]\n";
     if (s.plugin) o << "plugin = " << s.plugin->manifest->name << "\n";
@@ -406,16 +432,18 @@ std::string ResolvedScenario::to_ini() const {
       if (!s.plugin && spec.name == "preset" && !std::get<std::string>(v).empty()) {
         // its keys are written with the values it gave; applying it again would override what
         // --set or a matrix gave over it
-        o << "preset =     # applied: " << fs::absolute(preset.file).lexically_normal().string() << "\n";
+        o << "preset =     # applied: " << escape_value(fs::absolute(preset.file).lexically_normal().string()) << "\n";
         continue;
       } else if (spec.input_file && !std::get<std::string>(v).empty())
-        o << spec.name << " = " << fs::absolute(s.params.path(spec.name)).lexically_normal().string();
+        o << spec.name << " = " << escape_value(fs::absolute(s.params.path(spec.name)).lexically_normal().string());
+      else if (spec.type == OptionType::String)  // (user text: escaped, read back as given)
+        o << spec.name << " = " << escape_value(std::get<std::string>(v));
       else
         o << spec.name << " = " << format_value(v);
       std::string note;
       if (!spec.unit.empty()) note += "[" + spec.unit + "] ";
       note += s.params.origin(spec.name).describe();
-      o << "    # " << note << "\n";
+      o << "    # " << escape_value(note) << "\n";
     }
   }
   return o.str();
@@ -436,9 +464,11 @@ PresetInfo apply_preset(RawScenario& raw, std::vector<std::pair<std::string, Raw
   fs::path p = pv.text;
   if (p.is_relative() && pv.origin.file != "command line" && !pv.origin.file.empty())
     p = fs::path(pv.origin.file).parent_path() / p;
-  if (!fs::is_regular_file(p))
+  std::error_code pec;
+  if (!fs::is_regular_file(p, pec))
     throw Error(pv.origin.describe() + ": [run] preset = " + pv.text + ": no such preset file (looked for " +
-                p.string() + "; the shipped ones are in scenarios/presets/)");
+                p.string() + (pec && pec != std::errc::no_such_file_or_directory ? ": " + pec.message() : std::string()) +
+                "; the shipped ones are in scenarios/presets/)");
   RawScenario pre = load_scenario(p);
   info.file = p;
   std::set<std::string> chain;
@@ -557,6 +587,14 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
     if (role_info(*role).named && name.find('.') == std::string::npos)
       throw Error(where + ": diagnostics take a name: write [diagnostic.NAME], e.g. "
                           "[diagnostic.compaction]");
+    if (role_info(*role).named) {
+      // the name is a file of the run folder (NAME.csv): a safe one
+      const std::string inst = name.substr(name.find('.') + 1);
+      if (const std::string why = unsafe_name(inst); !why.empty())
+        throw Error(where + ": [" + name + "]: the name '" + inst + "' " + why +
+                    " (a diagnostic's name becomes its file NAME.csv: letters, digits, '_', '-' and '.', "
+                    "up to 64, not starting with '.' or '-')");
+    }
     auto pit = values.find("plugin");
     if (pit != values.end() && pit->second.text == "none") {
       // plugin = none disables a section a scenario inherited (or --set removes one).

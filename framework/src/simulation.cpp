@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "liquefy/error.hpp"
+#include "liquefy/files.hpp"
 #include "liquefy/plugin.hpp"
 #include "liquefy/stepper.hpp"
 #include "liquefy/version.hpp"
@@ -98,17 +99,31 @@ void Simulation::calibrate(double budget_s) {
   auto& w = I.world;
   auto& F = figures_;
   struct Prepares {};
+  // The run's set-up, dry: the initializer, the solid (neighbour structures), the driver and the
+  // fluid (its grid) as `run` sets them up before its first step, so that whatever `run` would
+  // refuse there, `check` refuses first with the same message (errors propagate from here).
+  w.gravity = -I.run.real("gravity");
+  const auto t0 = Clock::now();
+  InitContext ctx;
+  ctx.advance = [&](double, const std::function<double(double)>&) {
+    I.ensure_solid();  // (as the run's first preparation stage does)
+    throw Prepares{};
+  };
+  ctx.kinetic_energy = [] { return 0.0; };
   try {
-    w.gravity = -I.run.real("gravity");
-    const auto t0 = Clock::now();
-    InitContext ctx;
-    ctx.advance = [](double, const std::function<double(double)>&) { throw Prepares{}; };
-    ctx.kinetic_energy = [] { return 0.0; };
     I.init->initialize(w, ctx);
-    w.validate();
-    I.ensure_solid();
-    Stepper stepper = begin_run(I);
-    F.init_wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  } catch (const Prepares&) {
+    F.calibration_note = "not calibrated: the initializer prepares the bed (the estimate assumes " +
+                         std::to_string(static_cast<long long>(F.estimated_rate)) +
+                         " particle-steps/s; the fluid's set-up on the prepared bed is checked when the run starts)";
+    return;
+  }
+  w.validate();
+  I.ensure_solid();
+  Stepper stepper = begin_run(I);
+  F.init_wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (!(budget_s > 0)) return;
+  try {
     // Steps run ahead as in the run (the run's diagnostics, which stop that now and then, are not
     // timed here), each chunk of 64 ending on a whole step.
     // The first 30 % of the budget is a warm-up, not timed: the first steps of a loaded bed run
@@ -145,9 +160,6 @@ void Simulation::calibrate(double budget_s) {
     const double per_step = wall / static_cast<double>(n);
     F.estimated_wall_s = per_step * static_cast<double>(F.steps);
     F.estimated_rate = static_cast<double>(F.free_grains) / per_step;
-  } catch (const Prepares&) {
-    F.calibration_note = "not calibrated: the initializer prepares the bed (the estimate assumes " +
-                         std::to_string(static_cast<long long>(F.estimated_rate)) + " particle-steps/s)";
   } catch (const Error& e) {
     F.calibration_note = std::string("calibration stopped: ") + e.what();
   }
@@ -464,7 +476,12 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
 
   // The summary's space is set aside before any output: a disk that fills up during the run
   // still gets its summary (and its status) at the end.
-  Summary::reserve(run_dir / "summary.json", 256 * 1024);
+  // (a new run's folder was given its reserve when it was made: not written twice)
+  {
+    std::error_code ec;
+    const auto size = fs::file_size(run_dir / "summary.json", ec);
+    if (ec || size < kSummaryReserve) Summary::reserve(run_dir / "summary.json", kSummaryReserve);
+  }
   try {
     if (!cp)
       I.diags.start(w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, run_dir);
@@ -647,10 +664,11 @@ Summary Simulation::run_or_resume(const fs::path& run_dir, const std::function<v
   record_end(I, F, times, status, summary);
 
   if (const std::string& sp = I.run.string("save_packing"); !sp.empty() && !stopped_by) {
-    fs::path p = fs::path(sp).is_absolute() ? fs::path(sp) : run_dir / sp;
+    const fs::path p = run_dir / sp;  // (a bare name: preflight)
     std::ostringstream c;
     c << "written by liquefy run " << I.scenario.file.string() << " at t = " << w.time << " s";
     try {
+      check_inside(run_dir, sp, "[run] save_packing");
       write_packing(p, w, {c.str()});
     } catch (const std::exception& e) {  // the summary says so, not "started"
       summary.set("status", std::string("failed: [run] save_packing: ") + e.what());

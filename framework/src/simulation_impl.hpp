@@ -22,6 +22,9 @@ namespace liquefy {
 
 using Clock = std::chrono::steady_clock;
 
+// The space summary.json is given before a run's first output (Summary::reserve).
+inline constexpr std::size_t kSummaryReserve = 256 * 1024;
+
 // The diagnostics of a run: the framework owns when each executes (interval in simulated
 // seconds, or every n steps) and its CSV; a failing one never loses the others' outputs.
 class DiagnosticSchedule {

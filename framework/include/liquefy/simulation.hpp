@@ -54,10 +54,12 @@ class Simulation {
 
   const CheckFigures& figures() const { return figures_; }
   std::string check_report() const;
-  // `liquefy check`'s wall-time estimate measured instead of assumed: initialises the scene (as
-  // a run does, writing nothing) and times the real step — solid, contacts, driver, fluid — for
-  // about `budget_s` of wall time, then scales to the run's steps. Not for scenes whose
-  // initializer prepares the bed (minutes of deposit): figures().calibration_note says so.
+  // `liquefy check`'s set-up and wall-time estimate: sets the scene up as a run does before its
+  // first step, writing nothing — initializer, solid, driver, fluid grid — and throws what the
+  // run would throw there (budget_s = 0: that only). Then times the real step — solid, contacts,
+  // driver, fluid — for about `budget_s` of wall time and scales to the run's steps. Not for
+  // scenes whose initializer prepares the bed (minutes of deposit): their set-up stops at the
+  // first preparation stage, and figures().calibration_note says so.
   // Uses up the simulation (run() is not possible afterwards).
   void calibrate(double budget_s);
   // Sends the host's and every plugin's log to this file too.

@@ -20,6 +20,7 @@
 
 #include "liquefy/fluid_fields.hpp"
 #include "liquefy/error.hpp"
+#include "liquefy/files.hpp"
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/output.hpp"
 #include "liquefy/plugin.hpp"
@@ -35,26 +36,34 @@ class Snapshots final : public Diagnostic {
       : params_(p), log_(std::move(log)), folder_(p.string("folder")), grains_(p.boolean("grains")),
         grid_(p.boolean("fluid_grid")), precision_(static_cast<int>(p.integer("precision"))) {
     p.require(!folder_.empty(), "folder", "give a folder name (relative to the run folder)");
+    if (const std::string why = unsafe_relative_path(folder_); !why.empty())
+      p.fail("folder", "'" + folder_ + "': " + why + " (a folder inside the run folder: parts of letters, "
+                       "digits, '_', '-' and '.', no '..')");
+    const std::string head = folder_.substr(0, folder_.find('/'));
+    if (head == "summary.json" || head == "resolved.ini" || head == "log.txt" || head == "checkpoint.bin" ||
+        (head.size() > 4 && head.substr(head.size() - 4) == ".csv"))
+      p.fail("folder", "'" + folder_ + "' is a file of the run folder (summary.json, resolved.ini, log.txt, "
+                       "checkpoint.bin, the diagnostics' CSVs), not a folder for snapshots");
+  }
+
+  // The folder inside the run folder, a symlink there that leads out refused.
+  fs::path folder_in(const fs::path& run_dir) const {
+    try {
+      check_inside(run_dir, folder_, "folder");
+    } catch (const Error& e) {
+      params_.fail("folder", e.what());
+    }
+    return run_dir / folder_;
   }
 
   void check(const DiagnosticCheck& c) const override {
     if (!grains_ && !grid_) params_.fail("grains", "grains = false and fluid_grid = false: nothing to write");
     if (grid_ && !grains_ && !c.fluid_grid)
       params_.fail("fluid_grid", "the fluid model has no grid and grains = false: nothing to write");
-    // An absolute folder is checked now, before any preparation runs (a relative one lives in
-    // the run folder, which the framework checks): its nearest existing ancestor must be a
-    // writable directory.
-    fs::path f(folder_);
-    if (!f.is_absolute()) return;
-    std::error_code ec;
-    while (!f.empty() && !fs::exists(f, ec) && f != f.root_path()) f = f.parent_path();
-    if (!fs::is_directory(f, ec) || ::access(f.c_str(), W_OK) != 0)
-      params_.fail("folder", "cannot write snapshots under " + f.string() +
-                                 (fs::is_directory(f, ec) ? " (not writable)" : " (not a directory)"));
   }
 
   void start(const DiagnosticContext& c, TimeSeries& out) override {
-    dir_ = fs::path(folder_).is_absolute() ? fs::path(folder_) : c.run_dir / folder_;
+    dir_ = folder_in(c.run_dir);
     std::error_code ec;
     fs::create_directories(dir_, ec);
     const fs::path probe = dir_ / ".write-test";
@@ -107,7 +116,7 @@ class Snapshots final : public Diagnostic {
   void save_state(StateOut& o) override { o(grid_, count_, grain_files_, grid_files_); }
   void resume(const DiagnosticContext& c, TimeSeries&, StateIn& in) override {
     in(grid_, count_, grain_files_, grid_files_);
-    dir_ = fs::path(folder_).is_absolute() ? fs::path(folder_) : c.run_dir / folder_;
+    dir_ = folder_in(c.run_dir);
     std::error_code ec;
     fs::create_directories(dir_, ec);
     if (ec) params_.fail("folder", "cannot write snapshots to " + dir_.string() + ": " + ec.message());

@@ -3,6 +3,9 @@
 // Parameters: file (relative to the scenario file), density [kg/m^3], width [m] (unset: from
 // the file's header).
 #include <algorithm>
+#include <cmath>
+#include <unordered_map>
+#include <vector>
 
 #include "liquefy/error.hpp"
 #include "liquefy/measure.hpp"
@@ -56,6 +59,17 @@ class PackingFile final : public Initializer {
         p.fail("file", at + "a grain at x = " + std::to_string(g.x) + " m, outside the layer's width " +
                            std::to_string(width_) + " m (more than a width beyond it)");
     }
+    // Free grains below the base: the wall grains' lowest bottom is the floor; a free grain whose
+    // centre lies under it is outside the domain (it would fall through the floor).
+    double floor = 1e300;
+    for (const auto& g : packing_.rows)
+      if (g.kind == 1) floor = std::min(floor, g.y - g.r);
+    if (floor < 1e300)
+      for (const auto& g : packing_.rows)
+        if (g.kind == 0 && !(g.y >= floor))
+          p.fail("file", f + ":" + std::to_string(g.line) + ": a free grain at y = " + std::to_string(g.y) +
+                             " m, below the floor (the wall grains' lowest bottom, y = " + std::to_string(floor) +
+                             " m): outside the domain");
     if (!(yhi - ylo <= tall)) {  // name the grain farthest from the median height
       std::vector<double> ys;
       for (const auto& g : packing_.rows) ys.push_back(g.y);
@@ -68,6 +82,54 @@ class PackingFile final : public Initializer {
                          " m, far outside the layer (its grains' median height " + std::to_string(mid) +
                          " m; a packing spans at most 1e4 grain diameters or 100 widths, " +
                          std::to_string(tall) + " m)");
+    }
+    check_overlaps(p, f);  // (positions bounded above: the grid's cell indices fit)
+  }
+
+  // Two grains whose overlap exceeds kMaxOverlap of the smaller radius (two at one position
+  // among them) are no packing: their first contact force would throw them apart at once.
+  // Found on a grid of cells one largest diameter wide, periodic in x.
+  static constexpr double kMaxOverlap = 0.5;
+  void check_overlaps(const Params& p, const std::string& f) const {
+    const auto& rows = packing_.rows;
+    double dmax = 0, ylo = 1e300;
+    for (const auto& g : rows) {
+      dmax = std::max(dmax, 2 * g.r);
+      ylo = std::min(ylo, g.y);
+    }
+    const long nx = std::max(1L, std::min(1L << 20, static_cast<long>(width_ / dmax)));
+    const double cw = width_ / static_cast<double>(nx);
+    std::unordered_map<long long, std::vector<std::size_t>> cells;
+    auto cx = [&](double x) {
+      long c = static_cast<long>(std::floor((x - width_ * std::floor(x / width_)) / cw));
+      return std::clamp(c, 0L, nx - 1);
+    };
+    auto cy = [&](double y) { return static_cast<long>(std::floor((y - ylo) / dmax)); };
+    auto key = [&](long i, long j) { return static_cast<long long>(j) * (nx + 1) + i; };
+    for (std::size_t k = 0; k < rows.size(); ++k) cells[key(cx(rows[k].x), cy(rows[k].y))].push_back(k);
+    for (std::size_t a = 0; a < rows.size(); ++a) {
+      const auto& ga = rows[a];
+      const long i0 = cx(ga.x), j0 = cy(ga.y);
+      for (long dj = -1; dj <= 1; ++dj)
+        for (long di = -1; di <= 1; ++di) {
+          const long i = ((i0 + di) % nx + nx) % nx;
+          auto it = cells.find(key(i, j0 + dj));
+          if (it == cells.end()) continue;
+          for (std::size_t b : it->second) {
+            if (b <= a) continue;
+            const auto& gb = rows[b];
+            double dx = gb.x - ga.x;
+            dx -= width_ * std::round(dx / width_);
+            const double dy = gb.y - ga.y, d = std::sqrt(dx * dx + dy * dy);
+            const double overlap = ga.r + gb.r - d, rmin = std::min(ga.r, gb.r);
+            if (overlap > kMaxOverlap * rmin)
+              p.fail("file", f + ":" + std::to_string(gb.line) + ": this grain and line " + std::to_string(ga.line) +
+                                 (d <= 1e-9 * rmin ? std::string(" lie at one position")
+                                                   : " overlap by " + std::to_string(overlap / rmin) +
+                                                         " of the smaller radius") +
+                                 " (at most " + std::to_string(kMaxOverlap) + " allowed): not a packing");
+          }
+        }
     }
   }
 

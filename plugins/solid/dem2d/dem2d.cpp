@@ -931,8 +931,9 @@ class Dem2d final : public SolidModel {
     const double reach = 2 * rmax + skin_;
     if (L < 2 * reach)
       throw Error("[solid] dem2d: periodic width " + std::to_string(L) +
-                  " m is below two interaction ranges (2 x (largest diameter + skin) = " +
-                  std::to_string(2 * reach) + " m); a grain would touch its own image");
+                  " m is below two interaction ranges (2 x (largest diameter " + std::to_string(2 * rmax) +
+                  " m + [solid] skin " + std::to_string(skin_) + " m) = " + std::to_string(2 * reach) +
+                  " m); a grain would touch its own image (lower skin, or widen the layer)");
     const std::size_t ncx = static_cast<std::size_t>(std::floor(L / reach));
     const double csx = L / static_cast<double>(ncx);
     // Rows of cells at least `reach` high; a bed blown up to 1e288 m (the run's guard stops it

@@ -12,6 +12,9 @@
 
 namespace liquefy {
 
+// The most cells a fluid grid may have: a 1000 x 1000 grid (the paper layer has 40 x 16).
+constexpr double kMaxGridCells = 1e6;
+
 void GridFluid::declare_common(OptionSet& o) {
   declare_level(o);
   o.real("beta", 4.5e-10, "1/Pa", "Fluid compressibility", Range::positive())
@@ -80,6 +83,18 @@ void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
   if (h < dmax)
     params_.fail("spacing", "grid spacing " + std::to_string(h) + " m is smaller than a grain (" +
                                 "largest diameter " + std::to_string(dmax) + " m)");
+  // The grid's size, bounded before anything is allocated (a level of 1e6 m is 1e8 rows).
+  const double cells = std::max(3.0, std::round(w.width / h)) * std::max(1.0, std::round(level_ / h));
+  if (!(cells <= kMaxGridCells)) {
+    std::ostringstream m;
+    m << "the fluid grid would have " << cells << " cells (" << w.width << " m wide, " << level_
+      << " m high, at spacing " << h << " m), more than " << kMaxGridCells
+      << ": a fluid level far above the grains or a spacing far below a grain";
+    params_.fail(spacing_ && *spacing_ < 0.5 * dmean ? "spacing"
+                 : level_setting_.absolute             ? "level"
+                                                       : "level_above_top",
+                 m.str());
+  }
   grid_ = FluidGrid(w.width, level_, h, dmean);
   p_.assign(grid_.size(), 0.0);
   kappa_.assign(grid_.size(), 0.0);
@@ -146,6 +161,15 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   const double phi0 = cs.phi0, k0 = cs.kappa0;
   if (k0 <= 0) return "fluid           (no permeability law)\n";
   const double D = cs.D;
+  if (!(std::isfinite(D) && D > 0 && std::isfinite(k0))) {
+    std::ostringstream m;
+    m << "the pore-pressure diffusivity D = kappa0 / (beta eta phi0) = " << D << " m^2/s (kappa0 = " << k0
+      << " m^2, beta = " << beta_ << " 1/Pa, eta = " << eta_ << " Pa s, phi0 = " << phi0
+      << ") is not a finite positive number: [fluid] beta and eta, or the [permeability] law's values";
+    if (!std::isfinite(k0)) throw Error("[permeability] " + m.str());
+    // (the key farther below its default is the one that made D overflow)
+    params_.fail(beta_ / 4.5e-10 < eta_ / 1e-3 ? "beta" : "eta", m.str());
+  }
   const double h = in.height;
   const double dx = cs.dx;
   const double dtc = cs.dtc;
