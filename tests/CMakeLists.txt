@@ -130,14 +130,18 @@ add_test(NAME docs_commands
           $<TARGET_FILE:liquefy> ${PROJECT_BINARY_DIR}/doc-commands
           README.md docs/user-guide.md docs/plugin-guide.md docs/validation.md docs/performance.md docs/speed-accuracy.md)
 
-# The scenario fuzzer: a bounded, seeded sample of one-key mutations of the demo plus every
-# regression it ever found (tests/fuzz/regressions.txt); none may crash, exit 3, hang or give an
+# The input fuzzer: a bounded, seeded sample of one-key mutations of the demo, 12 cases of each
+# other kind (scenario text, special files, packings, matrices, --force, kill and resume) and
+# every regression it ever found (tests/fuzz/regressions*.txt); none may crash, exit 3, hang,
+# write outside its run folder, leave a folder without a status, disagree with check, or give an
 # error naming no file or key; the first 40 that check accepts also run 0.2 ms (a summary with a
 # status, whole CSV rows).
 add_test(NAME fuzz_scenarios
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz-scenarios.py $<TARGET_FILE:liquefy>
           ${PROJECT_SOURCE_DIR}/scenarios/demo.ini ${PROJECT_BINARY_DIR}/fuzz --count 300 --seed 7
-          --regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions.txt --runs 40)
+          --regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions.txt --runs 40
+          --file-regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions-files.txt --cases 12)
+set_tests_properties(fuzz_scenarios PROPERTIES TIMEOUT 900)
 
 # The DEM benchmarks (bench/), run tiny so that the commands docs/performance.md shows keep
 # working; their figures are not checked here (speed is measured by the benchmarks themselves).

@@ -38,32 +38,39 @@ void check_and_run_refuse(const std::string& scenario, const std::string& sets, 
 }
 }  // namespace
 
-TEST_CASE("string values round-trip through the scenario syntax's escapes", "[safety][scenario]") {
+TEST_CASE("string values round-trip through the scenario syntax's quoted values", "[safety][scenario]") {
   std::vector<std::string> values = {"", "plain", " lead", "trail ", "\ttab", "a\nb", "a\rb", "# not a comment",
-                                     "a;b=c", "\"quoted\" 'single'", "back\\slash", "\\n literal", "é ✓ ü",
-                                     "[run]\nduration = 9", "\x01\x1f\x7f", "x\\"};
+                                     "a;b=c", "\"quoted\" 'single'", "back\\slash", "$\\Gamma$ = 0.25", "\\n literal",
+                                     "é ✓ ü", "[run]\nduration = 9", "\x01\x1f\x7f", "x\\", "\"", "a\"b"};
   std::string every;
   for (int c = 1; c < 256; ++c) every += static_cast<char>(c);
   values.push_back(every);
   for (const auto& v : values) {
-    const std::string e = escape_value(v);
-    INFO(e);
-    CHECK(e.find('\n') == std::string::npos);
-    CHECK(e.find('\r') == std::string::npos);
-    CHECK(e.find('#') == e.find("\\#") + (e.find('#') == std::string::npos ? 0 : 1));
-    CHECK(unescape_value(e) == v);
+    const std::string q = quote_value(v);
+    INFO(q);
+    CHECK(q.find('\n') == std::string::npos);
+    CHECK(q.find('\r') == std::string::npos);
+    const IniLine l = parse_ini_line("title = " + q + "   # a comment");
+    CHECK(l.kind == IniLine::Kind::Key);
+    CHECK(l.name == "title");
+    CHECK(l.value == v);
   }
-  CHECK_THROWS_WITH(unescape_value("a\\qb"), Contains("unknown escape '\\q'"));
-  CHECK_THROWS_WITH(unescape_value("a\\"), Contains("ends the value"));
-  CHECK_THROWS_WITH(unescape_value("\\x0"), Contains("two hex digits"));
+  // unquoted values are taken as they stand, backslashes included (a LaTeX title of older files)
+  CHECK(parse_ini_line("title = $\\Gamma$ \\n # c").value == "$\\Gamma$ \\n");
+  CHECK(quote_value("$\\Gamma$") == "$\\Gamma$");
+  CHECK_THROWS_WITH(parse_ini_line("t = \"a\\qb\""), Contains("unknown escape '\\q'"));
+  CHECK_THROWS_WITH(parse_ini_line("t = \"ab"), Contains("no closing"));
+  CHECK_THROWS_WITH(parse_ini_line("t = \"a\" b"), Contains("text after a quoted value"));
+  CHECK_THROWS_WITH(parse_ini_line("t = \"\\x00\""), Contains("two hex digits, not 00"));
+  CHECK_THROWS_WITH(parse_ini_line(std::string("t = a\0b", 7)), Contains("NUL"));
 
-  // ... and through a scenario file: the value as given, '#' kept, the comment after it dropped
+  // ... and through a scenario file
   const std::string dir = temp_dir("escapes");
-  write_file(dir + "/s.ini", "extends = " + kSmall + "\n[run]\ntitle = " + escape_value(every) + "   # a comment\n");
+  write_file(dir + "/s.ini", "extends = " + kSmall + "\n[run]\ntitle = " + quote_value(every) + "   # a comment\n");
   RawScenario raw = load_scenario(dir + "/s.ini");
   CHECK(raw.sections.at("run").at("title").text == every);
-  write_file(dir + "/bad.ini", "extends = " + kSmall + "\n[run]\ntitle = a\\qb\n");
-  CHECK_THROWS_WITH(load_scenario(dir + "/bad.ini"), Contains("bad.ini:3: [run] title: unknown escape"));
+  write_file(dir + "/bad.ini", "extends = " + kSmall + "\n[run]\ntitle = \"a\\qb\"\n");
+  CHECK_THROWS_WITH(load_scenario(dir + "/bad.ini"), Contains("bad.ini:3: unknown escape"));
 }
 
 TEST_CASE("a UTF-8 byte order mark at the start of a scenario is read as nothing", "[safety][scenario]") {

@@ -124,10 +124,12 @@ std::string unsafe_relative_path(const std::string& path) {
 }
 
 void check_inside(const fs::path& run_dir, const fs::path& rel, const std::string& key) {
-  std::error_code ec;
+  std::error_code ec, ec2;
   const fs::path root = fs::weakly_canonical(fs::absolute(run_dir), ec);
-  const fs::path full = fs::weakly_canonical(fs::absolute(run_dir / rel), ec);
-  if (ec) throw Error(key + " = " + rel.string() + ": cannot resolve it in " + run_dir.string() + ": " + ec.message());
+  const fs::path full = fs::weakly_canonical(fs::absolute(run_dir / rel), ec2);
+  if (ec || ec2 || root.empty())
+    throw Error(key + " = " + rel.string() + ": cannot resolve it in " + run_dir.string() + ": " +
+                (ec ? ec : ec2).message());
   const auto mis = std::mismatch(root.begin(), root.end(), full.begin(), full.end());
   if (mis.first != root.end())
     throw Error(key + " = " + rel.string() + ": resolves to " + full.string() + ", outside the run folder " +
@@ -146,18 +148,41 @@ long double free_bytes_at(const fs::path& dir) {
   return static_cast<long double>(v.f_bavail) * static_cast<long double>(v.f_frsize);
 }
 
+bool valid_utf8(const std::string& s) {
+  std::size_t k = 0;
+  const std::size_t n = s.size();
+  while (k < n) {
+    const unsigned char c = static_cast<unsigned char>(s[k]);
+    std::size_t len = 0;
+    std::uint32_t cp = 0;
+    if (c < 0x80) { ++k; continue; }
+    if ((c & 0xE0) == 0xC0) { len = 2; cp = c & 0x1F; }
+    else if ((c & 0xF0) == 0xE0) { len = 3; cp = c & 0x0F; }
+    else if ((c & 0xF8) == 0xF0) { len = 4; cp = c & 0x07; }
+    else return false;
+    if (k + len > n) return false;
+    for (std::size_t j = 1; j < len; ++j) {
+      const unsigned char d = static_cast<unsigned char>(s[k + j]);
+      if ((d & 0xC0) != 0x80) return false;
+      cp = (cp << 6) | (d & 0x3F);
+    }
+    // overlong forms, surrogates, beyond U+10FFFF
+    if ((len == 2 && cp < 0x80) || (len == 3 && cp < 0x800) || (len == 4 && cp < 0x10000) ||
+        (cp >= 0xD800 && cp <= 0xDFFF) || cp > 0x10FFFF)
+      return false;
+    k += len;
+  }
+  return true;
+}
+
 std::string escape_value(const std::string& s) {
   std::string o;
-  const std::size_t first = s.find_first_not_of(" \t"), last = s.find_last_not_of(" \t");
-  for (std::size_t k = 0; k < s.size(); ++k) {
-    const unsigned char c = static_cast<unsigned char>(s[k]);
-    const bool edge_blank = (c == ' ' || c == '\t') && (first == std::string::npos || k < first || k > last);
+  for (unsigned char c : s) {
     if (c == '\\') o += "\\\\";
     else if (c == '\n') o += "\\n";
     else if (c == '\r') o += "\\r";
-    else if (c == '\t' && !edge_blank) o += "\\t";
-    else if (c == '#') o += "\\#";
-    else if (c < 0x20 || c == 0x7f || edge_blank) {
+    else if (c == '\t') o += "\\t";
+    else if (c < 0x20 || c == 0x7f) {
       char buf[8];
       std::snprintf(buf, sizeof buf, "\\x%02x", c);
       o += buf;
@@ -168,22 +193,84 @@ std::string escape_value(const std::string& s) {
   return o;
 }
 
-std::string unescape_value(const std::string& s) {
-  if (s.find('\\') == std::string::npos) return s;
-  std::string o;
-  for (std::size_t k = 0; k < s.size(); ++k) {
-    if (s[k] != '\\') {
-      o += s[k];
+std::string quote_value(const std::string& s) {
+  bool plain = s.empty() || (s.front() != '"' && s.front() != ' ' && s.front() != '\t' && s.back() != ' ' &&
+                             s.back() != '\t');
+  for (unsigned char c : s)
+    if (c < 0x20 || c == 0x7f || c == '#') plain = false;
+  if (plain) return s;
+  std::string o = "\"";
+  for (unsigned char c : s) {
+    if (c == '"') o += "\\\"";
+    else if (c == '\\') o += "\\\\";
+    else if (c == '\n') o += "\\n";
+    else if (c == '\r') o += "\\r";
+    else if (c == '\t') o += "\\t";
+    else if (c < 0x20 || c == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      o += buf;
+    } else {
+      o += static_cast<char>(c);
+    }
+  }
+  return o + "\"";
+}
+
+namespace {
+std::string trim_blanks(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r");
+  if (b == std::string::npos) return "";
+  const auto e = s.find_last_not_of(" \t\r");
+  return s.substr(b, e - b + 1);
+}
+}  // namespace
+
+IniLine parse_ini_line(const std::string& line, bool quoted) {
+  IniLine out;
+  if (line.find('\0') != std::string::npos) throw Error("a NUL byte in the line");
+  const std::size_t b = line.find_first_not_of(" \t\r");
+  if (b == std::string::npos || line[b] == '#' || line[b] == ';') return out;
+  const std::size_t hash = line.find('#'), eq = line.find('=');
+  if (line[b] == '[') {
+    const std::string s = trim_blanks(line.substr(0, hash));
+    if (s.back() != ']' || s.size() < 3) throw Error("malformed section header '" + s + "' (expected [name])");
+    out.kind = IniLine::Kind::Section;
+    out.name = trim_blanks(s.substr(1, s.size() - 2));
+    return out;
+  }
+  const std::string head = trim_blanks(line.substr(0, hash));
+  if (eq == std::string::npos || (hash != std::string::npos && hash < eq) || trim_blanks(line.substr(0, eq)).empty())
+    throw Error("expected 'key = value' or '[section]', found '" + head + "'");
+  out.kind = IniLine::Kind::Key;
+  out.name = trim_blanks(line.substr(0, eq));
+  const std::string rest = line.substr(line.find_first_not_of(" \t", eq + 1) == std::string::npos
+                                           ? line.size()
+                                           : line.find_first_not_of(" \t", eq + 1));
+  if (!quoted || rest.empty() || rest.front() != '"') {
+    out.value = trim_blanks(rest.substr(0, rest.find('#')));
+    return out;
+  }
+  // a quoted string
+  std::size_t k = 1;
+  bool closed = false;
+  for (; k < rest.size(); ++k) {
+    const char c = rest[k];
+    if (c == '"') {
+      closed = true;
+      break;
+    }
+    if (c != '\\') {
+      out.value += c;
       continue;
     }
-    if (k + 1 >= s.size()) throw Error("a '\\' ends the value (write \\\\ for a backslash)");
-    const char e = s[++k];
-    switch (e) {
-      case '\\': o += '\\'; break;
-      case 'n': o += '\n'; break;
-      case 'r': o += '\r'; break;
-      case 't': o += '\t'; break;
-      case '#': o += '#'; break;
+    if (++k >= rest.size()) break;
+    switch (const char e = rest[k]) {
+      case '\\': out.value += '\\'; break;
+      case '"': out.value += '"'; break;
+      case 'n': out.value += '\n'; break;
+      case 'r': out.value += '\r'; break;
+      case 't': out.value += '\t'; break;
       case 'x': {
         auto hex = [](char h) {
           if (h >= '0' && h <= '9') return h - '0';
@@ -191,18 +278,28 @@ std::string unescape_value(const std::string& s) {
           if (h >= 'A' && h <= 'F') return h - 'A' + 10;
           return -1;
         };
-        const int a = k + 1 < s.size() ? hex(s[k + 1]) : -1, b = k + 2 < s.size() ? hex(s[k + 2]) : -1;
-        if (a < 0 || b < 0 || (a == 0 && b == 0))
-          throw Error("'\\x' needs two hex digits, not 00 (e.g. \\x23 for '#')");
-        o += static_cast<char>(a * 16 + b);
+        const int hi = k + 1 < rest.size() ? hex(rest[k + 1]) : -1, lo = k + 2 < rest.size() ? hex(rest[k + 2]) : -1;
+        if (hi < 0 || lo < 0 || (hi == 0 && lo == 0))
+          throw Error("a quoted value's '\\x' needs two hex digits, not 00 (e.g. \\x23 for '#')");
+        out.value += static_cast<char>(hi * 16 + lo);
         k += 2;
         break;
       }
       default:
-        throw Error(std::string("unknown escape '\\") + e + "' (escapes: \\\\ \\n \\r \\t \\# \\xHH)");
+        throw Error(std::string("unknown escape '\\") + e + "' in a quoted value (escapes: \\\\ \\\" \\n \\r \\t \\xHH)");
     }
   }
-  return o;
+  if (!closed)
+    throw Error("a value starting with '\"' is a quoted string, and this one has no closing '\"'");
+  const std::string after = trim_blanks(rest.substr(k + 1));
+  if (!after.empty() && after.front() != '#')
+    throw Error("text after a quoted value's closing '\"': '" + after + "' (a comment starts with '#')");
+  return out;
+}
+
+bool run_folder_entry(const std::string& name) {
+  return name == "summary.json" || name == "resolved.ini" || name == "log.txt" || name == "checkpoint.bin" ||
+         name == ".run.lock" || name == kRunMarker || (name.size() > 4 && name.substr(name.size() - 4) == ".csv");
 }
 
 }  // namespace liquefy

@@ -35,8 +35,8 @@ struct Section {
   std::vector<Entry> entries;
 };
 
-// The scenario files' syntax, kept with line numbers: `[section]`, `key = value`, comments from
-// '#' and lines starting with ';', a key given twice in one section is an error.
+// The scenario files' syntax (liquefy/files.hpp, parse_ini_line), kept with line numbers; a key
+// given twice in one section, or a section given twice, is an error.
 std::vector<Section> read_ini(const fs::path& file) {
   std::istringstream in(read_input_file(file, "matrix file", kMaxScenarioBytes));
   std::vector<Section> out;
@@ -44,37 +44,25 @@ std::vector<Section> read_ini(const fs::path& file) {
   int n = 0;
   while (std::getline(in, line)) {
     ++n;
-    std::size_t hash = std::string::npos;  // the comment: the first '#' no '\\' escapes
-    for (std::size_t k = 0; k < line.size() && hash == std::string::npos; ++k) {
-      if (line[k] == '\\') ++k;
-      else if (line[k] == '#') hash = k;
-    }
-    std::string s = trim(line.substr(0, hash));
-    if (s.empty() || s[0] == ';') continue;
     const std::string where = file.string() + ":" + std::to_string(n);
-    if (s.front() == '[') {
-      if (s.back() != ']' || s.size() < 3)
-        throw Error(where + ": malformed section header '" + s + "' (expected [name])");
-      std::string name = trim(s.substr(1, s.size() - 2));
+    IniLine l;
+    try {
+      l = parse_ini_line(line, /*quoted=*/false);
+    } catch (const Error& e) {
+      throw Error(where + ": " + e.what());
+    }
+    if (l.kind == IniLine::Kind::Blank) continue;
+    if (l.kind == IniLine::Kind::Section) {
       for (const auto& sec : out)
-        if (sec.name == name)
-          throw Error(where + ": section [" + name + "] given twice (first on line " +
+        if (sec.name == l.name)
+          throw Error(where + ": section [" + l.name + "] given twice (first on line " +
                       std::to_string(sec.line) + ")");
-      out.push_back({name, n, {}});
+      out.push_back({l.name, n, {}});
       continue;
     }
-    auto eq = s.find('=');
-    if (eq == std::string::npos || trim(s.substr(0, eq)).empty())
-      throw Error(where + ": expected 'key = value' or '[section]', found '" + s + "'");
     if (out.empty())
-      throw Error(where + ": key '" + trim(s.substr(0, eq)) +
-                  "' outside any section (a matrix file starts with [matrix])");
-    Entry e{trim(s.substr(0, eq)), "", n};
-    try {
-      e.value = unescape_value(trim(s.substr(eq + 1)));  // (the scenario files' escapes)
-    } catch (const Error& err) {
-      throw Error(where + ": " + e.key + ": " + err.what());
-    }
+      throw Error(where + ": key '" + l.name + "' outside any section (a matrix file starts with [matrix])");
+    Entry e{l.name, std::move(l.value), n};
     for (const auto& prev : out.back().entries)
       if (prev.key == e.key)
         throw Error(where + ": key '" + e.key + "' in [" + out.back().name +

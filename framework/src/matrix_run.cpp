@@ -103,6 +103,9 @@ struct Folder {
   void claim(bool write = true) const {
     const fs::path src = out / "matrix.source";
     const std::string me = fs::weakly_canonical(m.file).string();
+    for (unsigned char ch : me)  // (matrix.source records it on a line of its own)
+      if (ch < 0x20 || ch == 0x7f)
+        throw Error("matrix file " + escape_value(me) + ": a control character (a newline) in its path; rename the file");
     std::string sets;
     for (const auto& s : m.sets) sets += (sets.empty() ? "" : " ") + s;
     std::error_code ec;
@@ -258,7 +261,7 @@ bool upstream_complete(const Matrix& m, const MatrixCell& c, const Folder& f) {
 // cells whose inputs exist are checked whole, as `liquefy check` does, which also gives the
 // wall-time estimates. Expectations' names must be axes, scenario keys or summary groups.
 Plan validate(const Matrix& m, const Folder& f, const PluginRegistry& reg, int threads,
-              bool full) {
+              bool full, bool dry_setup = false) {
   Plan plan;
   plan.results.resize(m.cells.size());
   plan.hashes.resize(m.cells.size());
@@ -274,6 +277,9 @@ Plan validate(const Matrix& m, const Folder& f, const PluginRegistry& reg, int t
       try {
         Simulation sim(p.resolved, reg, quiet);
         plan.results[i].estimate_s = sim.figures().estimated_wall_s;
+        // before a run: each cell's set-up, dry, as `check` and `run` do (a cell the run would
+        // refuse before its first step stops the matrix now, naming it)
+        if (dry_setup) sim.calibrate(0);
       } catch (const Error& e) {
         throw Error("cell " + c.stage + "/" + c.name + ": " + e.what());
       }
@@ -382,7 +388,7 @@ std::vector<CellResult> gather(const Matrix& m, const Folder& f, Plan& plan,
 }
 
 std::string csv_field(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
   std::string q = "\"";
   for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
   return q + "\"";
@@ -512,16 +518,18 @@ std::string file_hash(const fs::path& p) {
 // Input files change between calls (a stage rewrites its packing): cached by their name with
 // the identity of their bytes on disk (device, inode, size, modification time in ns), so that a
 // file rewritten is hashed again while a matrix of 100 000 cells on one packing reads it once.
-std::string file_hash_uncached(const fs::path& p) {
+// Read as every input is (a regular file below the packing files' limit).
+std::string input_file_hash(const fs::path& p) {
   struct stat st {};
-  if (::stat(p.c_str(), &st) != 0) return hex(fnv1a(read_file(p)));
+  if (::stat(p.c_str(), &st) != 0) return hex(fnv1a(read_input_file(p, "input file", kMaxPackingBytes)));
   std::ostringstream id;
   id << p.string() << '\n' << st.st_dev << ' ' << st.st_ino << ' ' << st.st_size << ' ' << st.st_mtim.tv_sec << '.'
      << st.st_mtim.tv_nsec << ' ' << st.st_ctim.tv_sec << '.' << st.st_ctim.tv_nsec;
   static std::map<std::string, std::string> cache;
-  auto [it, fresh] = cache.emplace(id.str(), "");
-  if (fresh) it->second = hex(fnv1a(read_file(p)));
-  return it->second;
+  if (auto it = cache.find(id.str()); it != cache.end()) return it->second;
+  const std::string h = hex(fnv1a(read_input_file(p, "input file", kMaxPackingBytes)));
+  cache.emplace(id.str(), h);
+  return h;
 }
 
 }  // namespace
@@ -565,7 +573,7 @@ std::string cell_hash(const ResolvedScenario& s) {
         // the file by its content, wherever it lies (a matrix folder may move)
         std::error_code ec;
         const fs::path p = sec.params.path(k);
-        o << k << "#content=" << (fs::is_regular_file(p, ec) ? file_hash_uncached(p) : "missing") << "\n";
+        o << k << "#content=" << (fs::is_regular_file(p, ec) ? input_file_hash(p) : "missing") << "\n";
         continue;
       }
       o << k << "=" << format_value(v) << "\n";
@@ -938,7 +946,7 @@ int run_one_cell(const Matrix& m, const MatrixCell& c, const Folder& f, const Pl
   int code = 0;
   // A cell that stopped part way (SIGTERM from a batch system's time limit, Ctrl-C, a SIGKILL
   // after a checkpoint) with these very inputs continues from its checkpoint.
-  bool resumed = false;
+  bool resumed = false, foreign = false;
   const bool retry = retry_failed && (rec.status == "failed" || rec.status == "crashed");
   if (resumable(dir) && !retry) {  // (a retry starts afresh)
     // the same cell: its identity (values, input files' content, libraries; not the scheduling
@@ -970,13 +978,20 @@ int run_one_cell(const Matrix& m, const MatrixCell& c, const Folder& f, const Pl
   }
   if (!resumed) try {
     // A stale folder (other inputs, or a run that stopped) is the matrix's own: replaced, when it
-    // is a run folder (its marker) or holds only the cell's record; anything else is refused.
+    // is a run folder (its marker) or holds the matrix's record of the cell (cell.json, which the
+    // runner writes into every cell folder it made, a matrix of a liquefy before the marker
+    // included); a symlink, a file or a folder of the user's is refused and left untouched.
     if (fs::symlink_status(dir, ec).type() != fs::file_type::not_found) {
-      bool record_only = fs::is_directory(fs::symlink_status(dir, ec));
-      if (record_only)
-        for (const auto& e : fs::directory_iterator(dir, ec))
-          if (e.path().filename() != "cell.json") record_only = false;
-      if (!record_only) check_replaceable(dir, "matrix cell " + c.stage + "/" + c.name);
+      const bool ours = fs::is_directory(fs::symlink_status(dir, ec)) &&
+                        fs::is_regular_file(fs::symlink_status(f.state(c), ec));
+      if (!ours) {
+        try {
+          check_replaceable(dir, "matrix cell " + c.stage + "/" + c.name);
+        } catch (const Error&) {
+          foreign = true;
+          throw;
+        }
+      }
     }
     fs::remove_all(dir, ec);
     if (ec) throw Error("cannot replace the cell folder " + dir.string() + ": " + ec.message());
@@ -989,6 +1004,7 @@ int run_one_cell(const Matrix& m, const MatrixCell& c, const Folder& f, const Pl
     std::cerr << "liquefy: error: " << e.what() << "\n";
   }
   r.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (foreign) return code;  // (nothing is written into a folder that is not the matrix's)
   fs::create_directories(dir, ec);
   write_record(f.state(c), c, r);
   return code;
@@ -1169,7 +1185,7 @@ int run_matrix(const fs::path& file, const MatrixRunOptions& opt, const PluginRe
   if (!lock.ok())
     throw Error("matrix folder " + out.string() + " is in use by another runner or by its SLURM "
                 "tasks (" + (f.lock_file()).string() + "); wait for it, or use --out DIR");
-  Plan plan = validate(m, f, reg, threads, true);
+  Plan plan = validate(m, f, reg, threads, true, /*dry_setup=*/true);
 
   if (opt.mode == Mode::Submit) {
     const fs::path sdir = out / "slurm";

@@ -171,7 +171,24 @@ void Summary::load(StateIn& in) {
   }
 }
 
-static std::string json_string(const std::string& s) {
+static std::string json_string(const std::string& in) {
+  // JSON is UTF-8: bytes that are not (an error message quoting a file's line) become U+FFFD
+  std::string s;
+  if (valid_utf8(in)) {
+    s = in;
+  } else {  // each byte that starts no valid sequence: U+FFFD; valid sequences kept
+    for (std::size_t k = 0; k < in.size();) {
+      const unsigned char c = static_cast<unsigned char>(in[k]);
+      const std::size_t len = c < 0x80 ? 1 : (c & 0xE0) == 0xC0 ? 2 : (c & 0xF0) == 0xE0 ? 3 : (c & 0xF8) == 0xF0 ? 4 : 0;
+      if (len > 0 && k + len <= in.size() && valid_utf8(in.substr(k, len))) {
+        s += in.substr(k, len);
+        k += len;
+      } else {
+        s += "\xEF\xBF\xBD";
+        ++k;
+      }
+    }
+  }
   std::string o = "\"";
   for (char c : s) {
     switch (c) {
@@ -355,6 +372,10 @@ static Packing parse_packing(const fs::path& file) {
     }
     if (!(row.r > 0))
       throw Error(file.string() + ":" + std::to_string(n) + ": radius must be > 0");
+    for (double x : v)
+      if (std::fpclassify(x) == FP_SUBNORMAL)
+        throw Error(file.string() + ":" + std::to_string(n) + ": a denormal number (below 2.2e-308 in magnitude) in '" +
+                    line + "': no packing holds one");
     row.line = n;
     p.rows.push_back(row);
   }

@@ -25,15 +25,14 @@ static constexpr double kAssumedParticleStepsPerSecond = 4.0e7;
 static void check_save_packing(const Params& run) {
   const std::string& sp = run.string("save_packing");
   if (sp.empty()) return;
-  if (!sp.empty() && sp.front() == '/')
+  if (sp.front() == '/')
     run.fail("save_packing", "'" + sp + "': an absolute path; the packing is written inside the run folder "
                              "(give a file name, and copy it from there)");
   if (sp.find('/') != std::string::npos)
     run.fail("save_packing", "'" + sp + "': a file of the run folder is a bare name (no folder part)");
   if (const std::string why = unsafe_name(sp); !why.empty())
     run.fail("save_packing", "'" + sp + "': " + why);
-  if (sp == "summary.json" || sp == "resolved.ini" || sp == "log.txt" || sp == "snapshots" ||
-      sp == "checkpoint.bin" || (sp.size() > 4 && sp.substr(sp.size() - 4) == ".csv"))
+  if (run_folder_entry(sp) || sp == "snapshots")
     run.fail("save_packing", "'" + sp + "' is one of the run folder's own files");
 }
 
@@ -102,15 +101,18 @@ void preflight(Simulation::Impl& I, CheckFigures& F) {
     I.run.fail("duration", m.str());
   }
   F.steps = static_cast<long long>(std::ceil(F.duration / F.dt - 1e-9));
-  // duration = 0 is a run of the initializer alone (a preparation that saves its packing); any
-  // other duration must make at least one step.
-  if (F.duration > 0 && F.steps < 1) {
+  // duration = 0 is a run of the initializer alone, a preparation that saves its packing; any
+  // other duration holds at least one whole step.
+  if (F.duration > 0 && !(F.dt <= F.duration * (1 + 1e-9))) {
     std::ostringstream m;
     m << "dt = " << F.dt << " s is longer than the run's duration " << F.duration
-      << " s: the run would take 0 steps (give a dt below the duration, or duration = 0 for a "
-         "run of the initializer alone)";
+      << " s: not one step fits (give a dt below the duration, or duration = 0 with save_packing "
+         "for a run of the initializer alone)";
     I.run.fail(F.dt_auto ? "duration" : "dt", m.str());
   }
+  if (F.duration == 0 && I.run.string("save_packing").empty())
+    I.run.fail("duration", "0: a run of 0 steps does nothing but initialise (give a duration, or "
+                           "save_packing to keep what the initializer prepared)");
   F.estimated_rate = kAssumedParticleStepsPerSecond;
   if (I.fluid) {
     const Params& fp = s.find("fluid")->params;
@@ -221,7 +223,7 @@ std::string check_report(const Simulation::Impl& I, const CheckFigures& F) {
   const auto& s = I.scenario;
   std::ostringstream o;
   o.precision(4);
-  o << "scenario        " << s.file.string() << "\n";
+  o << "scenario        " << escape_value(s.file.string()) << "\n";
   for (const auto& sec : s.sections)
     if (sec.plugin)
       o << "  [" << sec.name << "] " << sec.plugin->manifest->name << "  ("

@@ -147,13 +147,6 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
   auto log = std::make_shared<spdlog::logger>("liquefy", console);
   if (quiet) console->set_level(spdlog::level::warn);  // the console only: log.txt keeps everything
   Simulation sim(resolved, registry, log);  // validates everything before the folder exists
-  {
-    // ...and the set-up `check` runs, dry (initializer, solid, driver, fluid grid): a scene the
-    // run would refuse before its first step is refused before its folder exists, as by check
-    auto silent = std::make_shared<spdlog::logger>("liquefy-setup", std::make_shared<spdlog::sinks::null_sink_mt>());
-    Simulation dry(resolved, registry, silent);
-    dry.calibrate(0);
-  }
 
   // One run per folder: a second run, even with --force, never replaces or mixes into a folder
   // that a running run holds (flock on RUN/.run.lock, released when that process ends).
@@ -175,13 +168,20 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
     throw Error("cannot start a run in " + out.string() + ": " + std::to_string(static_cast<long long>(room / 1024)) +
                 " KiB free on its disk, less than the " + std::to_string(static_cast<long long>(kRoomNeeded / 1024)) +
                 " KiB a run sets aside first (its summary, log and resolved.ini); choose another with --out DIR");
+  {
+    // ...and the set-up `check` runs, dry (initializer, solid, driver, fluid grid, diagnostics'
+    // start): a scene the run would refuse before its first step is refused before its folder
+    // is touched, with check's message
+    auto silent = std::make_shared<spdlog::logger>("liquefy-setup", std::make_shared<spdlog::sinks::null_sink_mt>());
+    Simulation dry(resolved, registry, silent);
+    dry.calibrate(0);
+  }
   // --force keeps the old run until the new one has started: it is moved aside
   // (OUT.replaced-PID), removed once the new run is past its initialisation, and moved back if
   // the new run fails before that.
   fs::path old;
   if (existed) {
-    std::optional<FileLock> old_lock;
-    old_lock.emplace(lock_folder());  // refuses a folder a running run holds
+    const FileLock old_lock = lock_folder();  // refuses a folder a running run holds
     fs::path aside = out;
     aside += ".replaced-" + std::to_string(::getpid());
     std::error_code rec;
@@ -196,6 +196,9 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
     fs::remove_all(out, e1);
     fs::rename(old, out, e2);
     if (!e2) log->warn("the old run folder {} is kept (the new run failed before it started)", out.string());
+    else
+      log->error("the new run failed before it started, and the old run folder could not be put back: it is "
+                 "in {} ({})", old.string(), e2.message());
     return true;
   };
   auto drop_old = [&] {
@@ -269,6 +272,16 @@ Summary resume_run(const fs::path& run_dir, const PluginRegistry& registry, bool
   try {  // everything that can refuse, before the folder is touched
     std::error_code ec;
     if (!fs::is_directory(run_dir, ec)) throw Error("resume " + run_dir.string() + ": no such run folder");
+    // nothing is written into a folder that is not a run's (the lock file is the first thing)
+    if (!is_run_folder(run_dir) && !(fs::is_regular_file(run_dir / "checkpoint.bin", ec) &&
+                                     fs::is_regular_file(run_dir / "resolved.ini", ec)))
+      throw Error("resume " + run_dir.string() + ": not a run folder (no " + kRunMarker +
+                  ", no checkpoint.bin and resolved.ini); nothing to resume");
+    // nothing is written through a symlink that leads out of the run folder
+    for (const auto& e : fs::directory_iterator(run_dir, ec))
+      if (e.is_symlink(ec) && run_folder_entry(e.path().filename().string()))
+        throw Error("resume " + run_dir.string() + ": " + e.path().filename().string() +
+                    " is a symlink; a run writes its own files in its folder (replace the link by the file)");
     held.emplace(run_dir / ".run.lock", true);
     if (!held->ok())
       throw Error("run folder " + run_dir.string() + " is in use by a running run; wait for it");

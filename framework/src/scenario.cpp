@@ -5,6 +5,8 @@
 #include <boost/program_options/parsers.hpp>
 #include <boost/program_options/variables_map.hpp>
 #include <fstream>
+#include <mutex>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -70,24 +72,13 @@ std::string trim(const std::string& s) {
   return s.substr(b, e - b + 1);
 }
 
-// Where a line's comment starts: the first '#' that no '\\' escapes (npos: none).
-std::size_t comment_start(const std::string& line) {
-  for (std::size_t k = 0; k < line.size(); ++k) {
-    if (line[k] == '\\') ++k;
-    else if (line[k] == '#') return k;
-  }
-  return std::string::npos;
-}
-
 struct IniEntry {
-  std::string full, value;  // "section.key", the value with its escapes resolved
+  std::string full, value;  // "section.key", the value with its quotes and escapes resolved
   int line;
 };
 
-// The scenario syntax, with line numbers: `[section]`, `key = value`, comments from an
-// unescaped '#' and lines starting with ';', a key given twice in one section is an error;
-// values are trimmed and their escapes (\\ \n \r \t \# \xHH) resolved. `lines` gets each
-// "section.key" and each "[section]" header's line.
+// The scenario syntax (liquefy/files.hpp, parse_ini_line), with line numbers; a key given twice
+// in one section is an error. `lines` gets each "section.key" and each "[section]" header's line.
 std::vector<IniEntry> parse_ini(const fs::path& file, const std::string& text,
                                 std::map<std::string, int>& lines) {
   std::vector<IniEntry> out;
@@ -96,33 +87,24 @@ std::vector<IniEntry> parse_ini(const fs::path& file, const std::string& text,
   int n = 0;
   while (std::getline(in, line)) {
     ++n;
-    std::string s = trim(line.substr(0, comment_start(line)));
-    if (s.empty() || s[0] == ';') continue;
-    if (s.front() == '[') {
-      if (s.back() != ']' || s.size() < 3)
-        throw Error(file.string() + ":" + std::to_string(n) + ": malformed section header '" + s +
-                    "' (expected [name])");
-      section = trim(s.substr(1, s.size() - 2));
+    IniLine l;
+    try {
+      l = parse_ini_line(line);
+    } catch (const Error& e) {
+      throw Error(file.string() + ":" + std::to_string(n) + ": " + e.what());
+    }
+    if (l.kind == IniLine::Kind::Blank) continue;
+    if (l.kind == IniLine::Kind::Section) {
+      section = l.name;
       if (!lines.count("[" + section + "]")) lines["[" + section + "]"] = n;  // headers, for empty sections
       continue;
     }
-    auto eq = s.find('=');
-    if (eq == std::string::npos || trim(s.substr(0, eq)).empty())
-      throw Error(file.string() + ":" + std::to_string(n) + ": expected 'key = value' or " +
-                  "'[section]', found '" + s + "'");
-    std::string key = trim(s.substr(0, eq));
-    std::string full = section.empty() ? key : section + "." + key;
+    const std::string full = section.empty() ? l.name : section + "." + l.name;
     if (lines.count(full))
-      throw Error(file.string() + ":" + std::to_string(n) + ": key '" + key + "' in [" + section +
+      throw Error(file.string() + ":" + std::to_string(n) + ": key '" + l.name + "' in [" + section +
                   "] given twice (first on line " + std::to_string(lines[full]) + ")");
     lines[full] = n;
-    std::string value;
-    try {
-      value = unescape_value(trim(s.substr(eq + 1)));
-    } catch (const Error& e) {
-      throw Error(file.string() + ":" + std::to_string(n) + ": [" + section + "] " + key + ": " + e.what());
-    }
-    out.push_back({full, std::move(value), n});
+    out.push_back({full, std::move(l.value), n});
   }
   return out;
 }
@@ -256,6 +238,53 @@ void apply_override(RawScenario& s, const std::string& section, const std::strin
 
 // ------------------------------------------------------------------ resolution
 
+namespace {
+
+// A value's text converted to its option type as Program_options converts it (a one-option
+// description of that type), nullopt when it cannot be. Cached by type and text: the cells of a
+// matrix convert the same texts again and again (100 000 cells: ~100 keys each).
+std::optional<Value> convert_value(OptionType type, const std::string& text) {
+  if (type == OptionType::String) return Value(text);  // (no conversion: nothing to cache)
+  static std::mutex mutex;
+  static std::map<std::pair<int, std::string>, std::optional<Value>> cache;
+  const std::pair<int, std::string> key{static_cast<int>(type), text};
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (auto it = cache.find(key); it != cache.end()) return it->second;
+  }
+  po::options_description d;
+  switch (type) {
+    case OptionType::Real: d.add_options()("v", po::value<double>()); break;
+    case OptionType::Integer: d.add_options()("v", po::value<long long>()); break;
+    case OptionType::Boolean: d.add_options()("v", po::value<bool>()); break;
+    case OptionType::String: d.add_options()("v", po::value<std::string>()); break;
+  }
+  std::optional<Value> out;
+  try {
+    po::variables_map vm;
+    po::parsed_options parsed(&d);
+    po::option o;
+    o.string_key = "v";
+    o.value = {text};
+    o.original_tokens = {"v", text};
+    parsed.options.push_back(o);
+    po::store(parsed, vm);
+    switch (type) {
+      case OptionType::Real: out = vm["v"].as<double>(); break;
+      case OptionType::Integer: out = vm["v"].as<long long>(); break;
+      case OptionType::Boolean: out = vm["v"].as<bool>(); break;
+      case OptionType::String: out = vm["v"].as<std::string>(); break;
+    }
+  } catch (const po::error&) {
+  }
+  std::lock_guard<std::mutex> lock(mutex);
+  if (cache.size() >= 200000) cache.clear();  // (bounded)
+  cache.emplace(key, out);
+  return out;
+}
+
+}  // namespace
+
 Params parse_section(const std::string& section, const OptionSet& options,
                      const std::map<std::string, RawValue>& values, const fs::path& file) {
   std::map<std::string, Value> out;
@@ -274,20 +303,18 @@ Params parse_section(const std::string& section, const OptionSet& options,
       errors.push_back(msg);
     }
   }
-  po::options_description desc = options.description(section);
   std::vector<std::string> default_valued;
-  // The declared defaults as typed values, once (for "given its default value").
-  po::variables_map defaults;
-  po::store(po::parsed_options(&desc), defaults);
   std::vector<std::string> notes;
+  // The declared defaults as typed values (for "given its default value"), as the options'
+  // descriptions give them (OptionSet::description).
   auto parse_default = [&](const OptionSpec& spec) -> Value {
     switch (spec.type) {
-      case OptionType::Real: return defaults[spec.name].as<double>();
-      case OptionType::Integer: return defaults[spec.name].as<long long>();
-      case OptionType::Boolean: return defaults[spec.name].as<bool>();
+      case OptionType::Real: return std::stod(spec.default_value);
+      case OptionType::Integer: return static_cast<long long>(std::stoll(spec.default_value));
+      case OptionType::Boolean: return spec.default_value == "true";
       case OptionType::String: break;
     }
-    return defaults[spec.name].as<std::string>();
+    return spec.default_value;
   };
   for (const auto& spec : options.specs()) try {
     auto it = values.find(spec.name);
@@ -319,17 +346,9 @@ Params parse_section(const std::string& section, const OptionSet& options,
       return Error(origin.describe() + ": [" + section + "] " + spec.name + " = " + text +
                    ": expected " + expected + unit);
     };
-    // Program_options does the typed conversion, through the plugin's own declaration.
-    po::variables_map vm;
-    try {
-      po::parsed_options parsed(&desc);
-      po::option o;
-      o.string_key = spec.name;
-      o.value = {text};
-      o.original_tokens = {spec.name, text};
-      parsed.options.push_back(o);
-      po::store(parsed, vm);
-    } catch (const po::error&) {
+    // Program_options does the typed conversion (cached by type and text).
+    const std::optional<Value> converted = convert_value(spec.type, text);
+    if (!converted) {
       switch (spec.type) {
         case OptionType::Real: throw bad("a real number");
         case OptionType::Integer: throw bad("an integer");
@@ -337,18 +356,20 @@ Params parse_section(const std::string& section, const OptionSet& options,
         case OptionType::String: throw bad("a string");
       }
     }
-    Value v;
+    Value v = *converted;
     switch (spec.type) {
       case OptionType::Real:
-        v = vm[spec.name].as<double>();
         if (!std::isfinite(std::get<double>(v))) throw bad("a finite real number");
         // a denormal (below 2.2e-308) is no physical value; it turns derived figures into inf
         if (std::fpclassify(std::get<double>(v)) == FP_SUBNORMAL)
           throw bad("a real number that is 0 or of magnitude at least 2.2e-308 (this one is a denormal)");
         break;
-      case OptionType::Integer: v = vm[spec.name].as<long long>(); break;
-      case OptionType::Boolean: v = vm[spec.name].as<bool>(); break;
-      case OptionType::String: v = vm[spec.name].as<std::string>(); break;
+      case OptionType::Integer: break;
+      case OptionType::Boolean: break;
+      case OptionType::String:
+        // (summary.json and the logs hold it: JSON is UTF-8)
+        if (!valid_utf8(std::get<std::string>(v))) throw bad("UTF-8 text (this value holds bytes that are not UTF-8)");
+        break;
     }
     if (spec.type == OptionType::Real || spec.type == OptionType::Integer) {
       double d = spec.type == OptionType::Real ? std::get<double>(v)
@@ -435,9 +456,9 @@ std::string ResolvedScenario::to_ini() const {
         o << "preset =     # applied: " << escape_value(fs::absolute(preset.file).lexically_normal().string()) << "\n";
         continue;
       } else if (spec.input_file && !std::get<std::string>(v).empty())
-        o << spec.name << " = " << escape_value(fs::absolute(s.params.path(spec.name)).lexically_normal().string());
+        o << spec.name << " = " << quote_value(fs::absolute(s.params.path(spec.name)).lexically_normal().string());
       else if (spec.type == OptionType::String)  // (user text: escaped, read back as given)
-        o << spec.name << " = " << escape_value(std::get<std::string>(v));
+        o << spec.name << " = " << quote_value(std::get<std::string>(v));
       else
         o << spec.name << " = " << format_value(v);
       std::string note;

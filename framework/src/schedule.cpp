@@ -8,17 +8,31 @@
 
 namespace liquefy {
 
+namespace {
+// A diagnostic's failure as the user reads it: its section named (a plugin's own message, e.g.
+// "layer measurement: no free grains", names no key).
+[[noreturn]] void rethrow_named(const std::string& name, const std::exception& e) {
+  const std::string what = e.what();
+  if (what.find("[diagnostic." + name + "]") != std::string::npos) throw Error(what);
+  throw Error("[diagnostic." + name + "]: " + what);
+}
+}  // namespace
+
 void DiagnosticSchedule::start(World& w, const SolidModel& solid, const FluidModel* fluid,
                                const DriveInfo& drive, double dt, double duration,
                                const std::filesystem::path& run_dir) {
-  for (auto& d : entries) {
+  for (auto& d : entries) try {
     d.ctx.reset(new DiagnosticContext{w, solid, fluid, drive, dt, duration, run_dir, d.name});
     d.series = TimeSeries(run_dir / (d.name + ".csv"));
     d.obj->start(*d.ctx, d.series);
+  } catch (const std::exception& e) {
+    rethrow_named(d.name, e);
   }
-  for (auto& d : entries) {
+  for (auto& d : entries) try {
     d.obj->execute(*d.ctx, d.series);
     d.next = d.interval;
+  } catch (const std::exception& e) {
+    rethrow_named(d.name, e);
   }
 }
 

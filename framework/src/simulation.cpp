@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <csignal>
 #include <map>
 #include <fstream>
@@ -121,6 +122,22 @@ void Simulation::calibrate(double budget_s) {
   w.validate();
   I.ensure_solid();
   Stepper stepper = begin_run(I);
+  {
+    // the diagnostics' start and t = 0 sample, in a scratch folder removed at once
+    std::string scratch = (fs::temp_directory_path() / "liquefy-check-XXXXXX").string();
+    if (!::mkdtemp(scratch.data()))
+      throw Error("check: cannot make a scratch folder under " + fs::temp_directory_path().string() +
+                  " for the diagnostics' dry start");
+    struct Remove {
+      fs::path p;
+      ~Remove() {
+        std::error_code ec;
+        fs::remove_all(p, ec);
+      }
+    } remove{scratch};
+    I.diags.start(w, *I.solid, I.fluid.get(), F.drive, I.dt, F.duration, scratch);
+    for (auto& d : I.diags.entries) d.series = TimeSeries();  // (nothing more reaches the scratch folder)
+  }
   F.init_wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
   if (!(budget_s > 0)) return;
   try {

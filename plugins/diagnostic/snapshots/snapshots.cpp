@@ -39,9 +39,7 @@ class Snapshots final : public Diagnostic {
     if (const std::string why = unsafe_relative_path(folder_); !why.empty())
       p.fail("folder", "'" + folder_ + "': " + why + " (a folder inside the run folder: parts of letters, "
                        "digits, '_', '-' and '.', no '..')");
-    const std::string head = folder_.substr(0, folder_.find('/'));
-    if (head == "summary.json" || head == "resolved.ini" || head == "log.txt" || head == "checkpoint.bin" ||
-        (head.size() > 4 && head.substr(head.size() - 4) == ".csv"))
+    if (run_folder_entry(folder_.substr(0, folder_.find('/'))))
       p.fail("folder", "'" + folder_ + "' is a file of the run folder (summary.json, resolved.ini, log.txt, "
                        "checkpoint.bin, the diagnostics' CSVs), not a folder for snapshots");
   }

@@ -3,8 +3,11 @@
 // Parameters: file (relative to the scenario file), density [kg/m^3], width [m] (unset: from
 // the file's header).
 #include <algorithm>
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <set>
 #include <cmath>
-#include <unordered_map>
 #include <vector>
 
 #include "liquefy/error.hpp"
@@ -28,7 +31,31 @@ class PackingFile final : public Initializer {
     width_ = p.optional_real("width").value_or(packing_.width);
     p.require(width_ > 0, "width", "the file has no '# width' header; give the periodic width");
     file_ = f;
+    fingerprint_ = fingerprint();
     check_layer(p, f.string());
+  }
+
+  // The packing's grains and width as one number (FNV-1a over their bytes): the checks and the
+  // estimate below, the same for every cell of a matrix on one packing, run once per process.
+  std::uint64_t fingerprint() const {
+    std::uint64_t h = 1469598103934665603ull;
+    auto mix = [&](const void* data, std::size_t n) {
+      const auto* b = static_cast<const unsigned char*>(data);
+      for (std::size_t k = 0; k < n; ++k) h = (h ^ b[k]) * 1099511628211ull;
+    };
+    mix(&width_, sizeof width_);
+    mix(&density_, sizeof density_);
+    for (const auto& g : packing_.rows) {
+      mix(&g.kind, sizeof g.kind);
+      mix(&g.x, sizeof g.x);
+      mix(&g.y, sizeof g.y);
+      mix(&g.r, sizeof g.r);
+    }
+    return h;
+  }
+  static std::mutex& cache_mutex() {
+    static std::mutex m;
+    return m;
   }
 
   // Refused before anything is allocated: values no packing holds (a grain 1e6 m away makes
@@ -91,6 +118,17 @@ class PackingFile final : public Initializer {
   // Found on a grid of cells one largest diameter wide, periodic in x.
   static constexpr double kMaxOverlap = 0.5;
   void check_overlaps(const Params& p, const std::string& f) const {
+    static std::set<std::uint64_t> passed;  // (packings found free of such pairs)
+    {
+      std::lock_guard<std::mutex> lock(cache_mutex());
+      if (passed.count(fingerprint_)) return;
+    }
+    find_overlaps(p, f);
+    std::lock_guard<std::mutex> lock(cache_mutex());
+    if (passed.size() >= 64) passed.clear();
+    passed.insert(fingerprint_);
+  }
+  void find_overlaps(const Params& p, const std::string& f) const {
     const auto& rows = packing_.rows;
     double dmax = 0, ylo = 1e300;
     for (const auto& g : rows) {
@@ -99,23 +137,26 @@ class PackingFile final : public Initializer {
     }
     const long nx = std::max(1L, std::min(1L << 20, static_cast<long>(width_ / dmax)));
     const double cw = width_ / static_cast<double>(nx);
-    std::unordered_map<long long, std::vector<std::size_t>> cells;
     auto cx = [&](double x) {
       long c = static_cast<long>(std::floor((x - width_ * std::floor(x / width_)) / cw));
       return std::clamp(c, 0L, nx - 1);
     };
     auto cy = [&](double y) { return static_cast<long>(std::floor((y - ylo) / dmax)); };
     auto key = [&](long i, long j) { return static_cast<long long>(j) * (nx + 1) + i; };
-    for (std::size_t k = 0; k < rows.size(); ++k) cells[key(cx(rows[k].x), cy(rows[k].y))].push_back(k);
+    // grains sorted by cell: a cell's grains are one run of `order`
+    std::vector<std::pair<long long, std::size_t>> order(rows.size());
+    for (std::size_t k = 0; k < rows.size(); ++k) order[k] = {key(cx(rows[k].x), cy(rows[k].y)), k};
+    std::sort(order.begin(), order.end());
     for (std::size_t a = 0; a < rows.size(); ++a) {
       const auto& ga = rows[a];
       const long i0 = cx(ga.x), j0 = cy(ga.y);
       for (long dj = -1; dj <= 1; ++dj)
         for (long di = -1; di <= 1; ++di) {
           const long i = ((i0 + di) % nx + nx) % nx;
-          auto it = cells.find(key(i, j0 + dj));
-          if (it == cells.end()) continue;
-          for (std::size_t b : it->second) {
+          const long long cell = key(i, j0 + dj);
+          auto it = std::lower_bound(order.begin(), order.end(), std::pair<long long, std::size_t>{cell, 0});
+          for (; it != order.end() && it->first == cell; ++it) {
+            const std::size_t b = it->second;
             if (b <= a) continue;
             const auto& gb = rows[b];
             double dx = gb.x - ga.x;
@@ -134,6 +175,18 @@ class PackingFile final : public Initializer {
   }
 
   GrainEstimate estimate() const override {
+    static std::map<std::uint64_t, GrainEstimate> done;
+    {
+      std::lock_guard<std::mutex> lock(cache_mutex());
+      if (auto it = done.find(fingerprint_); it != done.end()) return it->second;
+    }
+    const GrainEstimate e = measure();
+    std::lock_guard<std::mutex> lock(cache_mutex());
+    if (done.size() >= 64) done.clear();
+    done.emplace(fingerprint_, e);
+    return e;
+  }
+  GrainEstimate measure() const {
     GrainEstimate e;
     e.r_min = 1e300;
     for (const auto& row : packing_.rows) {
@@ -179,6 +232,7 @@ class PackingFile final : public Initializer {
 
  private:
   double density_, width_ = 0;
+  std::uint64_t fingerprint_ = 0;
   Packing packing_;
   std::filesystem::path file_;
 };
