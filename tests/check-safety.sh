@@ -105,19 +105,18 @@ refused "a snapshots folder that became a symlink out" "outside the run folder" 
 
 # ---- titles round-trip through resolved.ini, SIGTERM and resume ---------------------------------
 title=$'line one\nline two\r# not a comment; a=b "quoted" \'single\' back\\slash é ✓ [run]\nduration = 9'
-start_bg t1 run "$small" --set run.duration=2 --set run.checkpoint_interval=0.001 --set "run.title=$title"
+start_bg t1 run "$small" --set run.duration=0.01 --set run.checkpoint_interval=0.0005 --set "run.title=$title"
 stop_after_checkpoint t1
 grep -q '^duration = 9' t1/resolved.ini && fail "a title's newline became a scenario line in resolved.ini"
 "$cli" check t1/resolved.ini --calibrate 0 > /dev/null 2>&1 || fail "resolved.ini of a run with a special title does not check"
 grep -q '"status": "interrupted' t1/summary.json || fail "t1 was not interrupted: $(head -c 300 t1/summary.json)"
-# resume to a short end: the run's duration is in resolved.ini; stop it again, then finish
-"$cli" resume t1 --quiet > t1.resume.log 2>&1 &
-pid=$!; sleep 1; kill -TERM "$pid" 2>/dev/null || true; wait "$pid" || true
+# resume to the end (0.01 s: seconds here, a minute under the sanitizers)
+"$cli" resume t1 --quiet > t1.resume.log 2>&1 || { cat t1.resume.log; fail "the resume of a run with a special title failed"; }
 /usr/bin/python3 - "$box/t1/summary.json" "$title" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
 assert s["title"] == sys.argv[2], (s["title"], sys.argv[2])
-assert s["status"].startswith(("interrupted", "completed")), s["status"]
+assert s["status"] == "completed", s["status"]
 assert s["performance"]["resumes"] >= 1, s["performance"]
 print("  title round-trips through resolved.ini, SIGTERM and resume:", repr(s["title"][:40]), "...;", s["status"][:30])
 PY

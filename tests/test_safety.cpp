@@ -134,10 +134,13 @@ TEST_CASE("an expression nested 100000 brackets deep is refused, not a stack ove
   std::string minus(1000, '-');
   CHECK_THROWS_WITH(Expression::parse(minus + "1", "m.ini:3"), Contains("nested more than 64 deep"));
   CHECK_NOTHROW(Expression::parse(std::string(60, '(') + "1" + std::string(60, ')'), "m.ini:3"));
-  // a long flat sum evaluates (a left-deep tree of 2000 operators)
+  // a flat sum of 500 operators evaluates (a left-deep tree as deep); 2000 are refused (the
+  // evaluator recursed past the stack under the sanitizers' larger frames)
   std::string sum = "1";
-  while (sum.size() < 4000) sum += "+1";
-  CHECK(Expression::parse(sum, "m.ini:3").number([](const std::string&) { return std::nullopt; }) == 2001.0);
+  for (int k = 0; k < 500; ++k) sum += "+1";
+  CHECK(Expression::parse(sum, "m.ini:3").number([](const std::string&) { return std::nullopt; }) == 501.0);
+  for (int k = 0; k < 1500; ++k) sum += "+1";
+  CHECK_THROWS_WITH(Expression::parse(sum, "m.ini:3"), Contains("more than 512 operators"));
   // through a matrix file
   const std::string dir = temp_dir("deep-expr");
   write_file(dir + "/m.ini", "[matrix]\ntitle = t\nscenario = " + kSmall + "\n[axis.a]\ndriver.gamma = 0.2\n"

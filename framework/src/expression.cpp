@@ -30,6 +30,7 @@ class Parser {
   // of stack on a hostile one): its length, and how deep brackets and unary operators nest.
   static constexpr std::size_t kMaxLength = 4096;
   static constexpr int kMaxDepth = 64;
+  static constexpr int kMaxOperators = 512;
 
   NodeP parse() {
     if (s_.size() > kMaxLength)
@@ -62,7 +63,10 @@ class Parser {
     i_ += w.size();
     return true;
   }
-  static NodeP make(Node::Kind k, std::string text, std::vector<NodeP> args) {
+  NodeP make(Node::Kind k, std::string text, std::vector<NodeP> args) {
+    // (the evaluator recurses once per operator: a chain of them is as deep as nested brackets)
+    if (++operators_ > kMaxOperators)
+      fail("more than " + std::to_string(kMaxOperators) + " operators and calls in one expression");
     auto n = std::make_shared<Node>();
     n->kind = k;
     n->text = std::move(text);
@@ -180,7 +184,7 @@ class Parser {
   const std::string& s_;
   const std::string& where_;
   std::size_t i_ = 0;
-  int depth_ = 0;
+  int depth_ = 0, operators_ = 0;
 };
 
 struct Evaluator {

@@ -18,6 +18,7 @@ namespace fs = std::filesystem;
 // measured by bench/dem-throughput on the paper layer (4.27e7, docs/performance.md), rounded
 // down; fluid coupling adds ~20-30 % (docs/validation.md).
 static constexpr double kAssumedParticleStepsPerSecond = 4.0e7;
+static constexpr double kMinStepSeconds = 2e-6;
 
 // [run] save_packing names a file the run writes at its end: refused now, not after the run,
 // when it cannot be one. It is a file of the (new) run folder: a safe bare name (letters,
@@ -60,8 +61,9 @@ void preflight(Simulation::Impl& I, CheckFigures& F) {
       std::ostringstream m;
       m << "[contact] " << s.find("contact")->plugin->manifest->name
         << ": no finite collision time for the two smallest grains (m_eff = " << 0.5 * F.m_min
-        << " kg, r_eff = " << 0.5 * F.r_min << " m): the contact is overdamped (lower its damping) "
-        << "or has no stiffness, and no stable time step follows from it";
+        << " kg from their radius " << F.r_min << " m and [initializer] density " << est.density
+        << " kg/m^3, r_eff = " << 0.5 * F.r_min << " m): the contact is overdamped (lower its damping, "
+        << "or check the grains' density and radius) or has no stiffness, and no stable time step follows from it";
       throw Error(m.str());
     }
     F.dt = F.dt_auto ? I.run.real("dt_factor") * I.law->stiffness_time(F.m_min, F.r_min)
@@ -97,7 +99,11 @@ void preflight(Simulation::Impl& I, CheckFigures& F) {
   if (!(F.duration / F.dt <= 1e12)) {
     std::ostringstream m;
     m << "duration " << F.duration << " s at dt = " << F.dt << " s is " << F.duration / F.dt
-      << " steps, more than 1e12 (years of wall time)" << (F.dt_auto ? "; the automatic dt follows [contact] from the stiffness" : "");
+      << " steps, more than 1e12 (years of wall time)"
+      << (F.dt_auto ? "; the automatic dt = [run] dt_factor (" + std::to_string(I.run.real("dt_factor")) +
+                          ") x sqrt(m_min / k) follows the [contact] law's stiffness and the grains' mass ([initializer] "
+                          "density and radii)"
+                    : "");
     I.run.fail("duration", m.str());
   }
   F.steps = static_cast<long long>(std::ceil(F.duration / F.dt - 1e-9));
@@ -137,8 +143,10 @@ void preflight(Simulation::Impl& I, CheckFigures& F) {
     in.permeability = I.permeability.get();
     I.fluid_report = I.fluid->check_report(in);
   }
-  F.estimated_wall_s = static_cast<double>(F.steps) * static_cast<double>(F.free_grains) /
-                       F.estimated_rate;
+  // (a step costs at least the loop's own work, whatever the grain count: 2.1 us measured for two
+  // grains, collision-hertz.ini, on this project's 2-core machine)
+  F.estimated_wall_s = static_cast<double>(F.steps) *
+                       std::max(kMinStepSeconds, static_cast<double>(F.free_grains) / F.estimated_rate);
   I.dt = F.dt;
 
   // Diagnostics: the framework's schedule against the time step, then their own checks.

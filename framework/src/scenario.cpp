@@ -578,6 +578,8 @@ ResolvedScenario resolve_scenario(const RawScenario& raw_in, const PluginRegistr
   return out;
 }
 
+constexpr std::size_t kMaxDiagnostics = 256;
+
 ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& registry) {
   ResolvedScenario out;
   out.file = raw.file;
@@ -652,6 +654,16 @@ ResolvedScenario resolve_sections(const RawScenario& raw, const PluginRegistry& 
       errors.push_back(raw.file.string() + ": missing section [" + required + "] (plugin =" + valid +
                        ")");
     }
+  }
+  // A diagnostic is an open file and a pass over the grains at each of its samples: a few dozen
+  // serve any study; thousands only exhaust the process's files.
+  {
+    std::size_t diagnostics = 0;
+    for (const auto& sec : out.sections)
+      if (sec.name.rfind("diagnostic.", 0) == 0) ++diagnostics;
+    if (diagnostics > kMaxDiagnostics)
+      errors.push_back(raw.file.string() + ": " + std::to_string(diagnostics) + " [diagnostic.NAME] sections, more than " +
+                       std::to_string(kMaxDiagnostics) + " (each is an open file and a pass over the grains)");
   }
   if (errors.size() == 1) throw Error(errors.front());
   if (!errors.empty()) {

@@ -17,8 +17,9 @@ class Pair final : public Initializer {
   explicit Pair(const Params& p)
       : r1_(p.real("radius1")), r2_(p.real("radius2")), v_(p.real("speed")), gap_(p.real("gap")),
         width_(p.real("width")), density_(p.real("density")) {
-    p.require(width_ > 2 * (r1_ + r2_) + gap_, "width",
-              "the periodic length must hold both grains and the gap twice over (> 2 (r1 + r2) + gap)");
+    p.require(width_ > 2 * (r1_ + r2_) + gap_, r1_ + r2_ > width_ ? (r1_ >= r2_ ? "radius1" : "radius2") : "width",
+              "the periodic length must hold both grains and the gap twice over: width " + std::to_string(width_) +
+                  " m > 2 (radius1 + radius2) + gap = " + std::to_string(2 * (r1_ + r2_) + gap_) + " m");
   }
 
   GrainEstimate estimate() const override {

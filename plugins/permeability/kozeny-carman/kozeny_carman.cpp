@@ -35,6 +35,14 @@ class KozenyCarman final : public PermeabilityLaw {
       alpha_ = kappa0_ / (r_ref_ * r_ref_ * carman(phi0_));
     }
     p.require(phi_max_ > phi0_, "phi_max", "must exceed the reference porosity phi0");
+    // kappa0 and alpha through r_ref^2 and phi0: finite and positive, or the key that broke it named
+    if (!(std::isfinite(alpha_) && alpha_ > 0 && std::isfinite(kappa0_) && kappa0_ > 0)) {
+      std::ostringstream m;
+      m << "alpha = " << alpha_ << " and kappa0 = " << kappa0_ << " m^2 from r_ref = " << r_ref_ << " m, phi0 = "
+        << phi0_ << (p.optional_real("alpha") ? " and alpha" : " and kappa0")
+        << ": not finite positive numbers (r_ref and the porosity's factor phi0^3/(1-phi0)^2 out of range)";
+      p.fail(r_ref_ < 1e-100 || r_ref_ > 1e100 ? "r_ref" : (p.optional_real("alpha") ? "alpha" : "kappa0"), m.str());
+    }
     if (ctx.log) ctx.log->info("{}", describe());
   }
 

@@ -798,6 +798,8 @@ class Dem2d final : public SolidModel {
     if (adaptive_) nt_ = choice_.before_step(stats_.time_forces + stats_.time_integrate);
   }
   static constexpr double kMaxCellRows = 1e6;
+  static constexpr double kMaxCellColumns = 1e5;
+  static constexpr double kMaxCells = 1e7;
 
   // Per-thread ranges from the threads' shares of the work, one share for the slot phase
   // (gather, law, pushes and slot writes: a slot costs the same wherever it is) and one for the
@@ -934,13 +936,17 @@ class Dem2d final : public SolidModel {
                   " m is below two interaction ranges (2 x (largest diameter " + std::to_string(2 * rmax) +
                   " m + [solid] skin " + std::to_string(skin_) + " m) = " + std::to_string(2 * reach) +
                   " m); a grain would touch its own image (lower skin, or widen the layer)");
-    const std::size_t ncx = static_cast<std::size_t>(std::floor(L / reach));
+    // (columns at least `reach` wide, at most kMaxCellColumns of them: a layer 1e12 m wide gets
+    // wider columns, not 1e14 of them)
+    const std::size_t ncx = static_cast<std::size_t>(std::min(kMaxCellColumns, std::floor(L / reach)));
     const double csx = L / static_cast<double>(ncx);
     // Rows of cells at least `reach` high; a bed blown up to 1e288 m (the run's guard stops it
     // within 16 steps and names the grain) gets taller rows instead of 1e285 of them, and a
     // non-finite coordinate cell 0: no float-to-integer cast out of range (UBSan found one).
     const double span = ymax - ymin;
-    const double hy = std::isfinite(span) ? std::max(reach, span / kMaxCellRows) : reach;
+    // (and at most kMaxCells cells in all: rows grow taller on a wide layer)
+    const double max_rows = std::max(1.0, std::min(kMaxCellRows, kMaxCells / static_cast<double>(ncx)));
+    const double hy = std::isfinite(span) ? std::max(reach, span / max_rows) : reach;
     const std::size_t ncy = std::isfinite(span) ? static_cast<std::size_t>(std::floor(span / hy)) + 1 : 1;
     auto index = [](double q, std::size_t cells) {
       if (!(q > 0)) return std::size_t{0};
