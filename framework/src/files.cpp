@@ -200,19 +200,9 @@ std::string quote_value(const std::string& s) {
     if (c < 0x20 || c == 0x7f || c == '#') plain = false;
   if (plain) return s;
   std::string o = "\"";
-  for (unsigned char c : s) {
-    if (c == '"') o += "\\\"";
-    else if (c == '\\') o += "\\\\";
-    else if (c == '\n') o += "\\n";
-    else if (c == '\r') o += "\\r";
-    else if (c == '\t') o += "\\t";
-    else if (c < 0x20 || c == 0x7f) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\x%02x", c);
-      o += buf;
-    } else {
-      o += static_cast<char>(c);
-    }
+  for (const char c : escape_value(s)) {  // (its only quotes are the value's own)
+    if (c == '"') o += '\\';
+    o += c;
   }
   return o + "\"";
 }
