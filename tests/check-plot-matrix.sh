@@ -125,6 +125,16 @@ grep -q "4/8 cells completed" "$work/gather.log" || { cat "$work/gather.log"; ex
 cp -r "$work/ex" "$work/ex-plain" && cp -r "$work/ex" "$work/ex-merge"
 "$src/tools/export-matrix" "$work/m-part" "$work/ex-plain" --interval 0.0005 > "$work/export.log"
 grep -q "exported 4/8 completed cells.*removed 4" "$work/export.log" || { cat "$work/export.log"; exit 1; }
+# issue 27: a folder the export would remove, holding a file of the user's, is left with an error
+# naming the file; a user's file in a cell folder it rewrites stays
+cp -r "$work/ex" "$work/ex-user"
+drained=$(ls -d "$work/ex-user/main/"*modedrained*/ | head -n 1)
+kept=$(ls -d "$work/ex-user/main/"*modehpp*/ | head -n 1)
+echo mine > "$drained/notes.md" && echo mine > "$kept/notes.md"
+rc=0; "$src/tools/export-matrix" "$work/m-part" "$work/ex-user" --interval 0.0005 > "$work/export.log" 2>&1 || rc=$?
+[[ $rc -ne 0 ]] && grep -q "notes.md: not a file this tool exports" "$work/export.log" ||
+  { cat "$work/export.log"; echo "export-matrix removed a folder holding a user's file"; exit 1; }
+[[ -f "$drained/notes.md" && -f "$kept/notes.md" ]] || { echo "export-matrix deleted a user's file"; exit 1; }
 "$src/tools/export-matrix" "$work/m-part" "$work/ex-merge" --interval 0.0005 --merge > "$work/export.log"
 grep -q "exported 8/8 completed cells.*4 kept" "$work/export.log" || { cat "$work/export.log"; exit 1; }
 /usr/bin/python3 - "$work/ex" "$work/ex-merge" "$work/m-part" <<'PYEOF'
