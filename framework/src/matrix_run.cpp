@@ -277,9 +277,9 @@ Plan validate(const Matrix& m, const Folder& f, const PluginRegistry& reg, int t
       try {
         Simulation sim(p.resolved, reg, quiet);
         plan.results[i].estimate_s = sim.figures().estimated_wall_s;
-        // before a run: each cell's set-up, dry, as `check` and `run` do (a cell the run would
-        // refuse before its first step stops the matrix now, naming it)
-        if (dry_setup) sim.calibrate(0);
+        // before a run: each cell's set-up, dry, as `run` does before it makes the cell's folder
+        // (a cell the run would refuse there stops the matrix now, naming it)
+        if (dry_setup) sim.calibrate(0, /*diagnostics=*/false);
       } catch (const Error& e) {
         throw Error("cell " + c.stage + "/" + c.name + ": " + e.what());
       }

@@ -37,6 +37,36 @@ static void check_save_packing(const Params& run) {
     run.fail("save_packing", "'" + sp + "' is one of the run folder's own files");
 }
 
+// The run's length in steps: refused when no run could reach it (or it overflows), when not one
+// step fits, and at 0 steps unless the run saves what its initializer prepared.
+static void run_length(const Simulation::Impl& I, CheckFigures& F) {
+  F.duration = I.run.real("duration");
+  // A step count that no run could reach (or that overflows): a duration or a step far off.
+  if (!(F.duration / F.dt <= 1e12)) {
+    std::ostringstream m;
+    m << "duration " << F.duration << " s at dt = " << F.dt << " s is " << F.duration / F.dt
+      << " steps, more than 1e12 (years of wall time)"
+      << (F.dt_auto ? "; the automatic dt = [run] dt_factor (" + std::to_string(I.run.real("dt_factor")) +
+                          ") x sqrt(m_min / k) follows the [contact] law's stiffness and the grains' mass ([initializer] "
+                          "density and radii)"
+                    : "");
+    I.run.fail("duration", m.str());
+  }
+  F.steps = static_cast<long long>(std::ceil(F.duration / F.dt - 1e-9));
+  // duration = 0 is a run of the initializer alone, a preparation that saves its packing; any
+  // other duration holds at least one whole step.
+  if (F.duration > 0 && !(F.dt <= F.duration * (1 + 1e-9))) {
+    std::ostringstream m;
+    m << "dt = " << F.dt << " s is longer than the run's duration " << F.duration
+      << " s: not one step fits (give a dt below the duration, or duration = 0 with save_packing "
+         "for a run of the initializer alone)";
+    I.run.fail(F.dt_auto ? "duration" : "dt", m.str());
+  }
+  if (F.duration == 0 && I.run.string("save_packing").empty())
+    I.run.fail("duration", "0: a run of 0 steps does nothing but initialise (give a duration, or "
+                           "save_packing to keep what the initializer prepared)");
+}
+
 void preflight(Simulation::Impl& I, CheckFigures& F) {
   const ResolvedScenario& s = I.scenario;
   check_save_packing(I.run);
@@ -94,31 +124,7 @@ void preflight(Simulation::Impl& I, CheckFigures& F) {
     F.frequency = F.drive.omega / (2 * M_PI);
     F.period = 1.0 / F.frequency;
   }
-  F.duration = I.run.real("duration");
-  // A step count that no run could reach (or that overflows): a duration or a step far off.
-  if (!(F.duration / F.dt <= 1e12)) {
-    std::ostringstream m;
-    m << "duration " << F.duration << " s at dt = " << F.dt << " s is " << F.duration / F.dt
-      << " steps, more than 1e12 (years of wall time)"
-      << (F.dt_auto ? "; the automatic dt = [run] dt_factor (" + std::to_string(I.run.real("dt_factor")) +
-                          ") x sqrt(m_min / k) follows the [contact] law's stiffness and the grains' mass ([initializer] "
-                          "density and radii)"
-                    : "");
-    I.run.fail("duration", m.str());
-  }
-  F.steps = static_cast<long long>(std::ceil(F.duration / F.dt - 1e-9));
-  // duration = 0 is a run of the initializer alone, a preparation that saves its packing; any
-  // other duration holds at least one whole step.
-  if (F.duration > 0 && !(F.dt <= F.duration * (1 + 1e-9))) {
-    std::ostringstream m;
-    m << "dt = " << F.dt << " s is longer than the run's duration " << F.duration
-      << " s: not one step fits (give a dt below the duration, or duration = 0 with save_packing "
-         "for a run of the initializer alone)";
-    I.run.fail(F.dt_auto ? "duration" : "dt", m.str());
-  }
-  if (F.duration == 0 && I.run.string("save_packing").empty())
-    I.run.fail("duration", "0: a run of 0 steps does nothing but initialise (give a duration, or "
-                           "save_packing to keep what the initializer prepared)");
+  run_length(I, F);
   F.estimated_rate = kAssumedParticleStepsPerSecond;
   if (I.fluid) {
     const Params& fp = s.find("fluid")->params;

@@ -169,12 +169,13 @@ Summary run_resolved(const ResolvedScenario& resolved, const PluginRegistry& reg
                 " KiB free on its disk, less than the " + std::to_string(static_cast<long long>(kRoomNeeded / 1024)) +
                 " KiB a run sets aside first (its summary, log and resolved.ini); choose another with --out DIR");
   {
-    // ...and the set-up `check` runs, dry (initializer, solid, driver, fluid grid, diagnostics'
-    // start): a scene the run would refuse before its first step is refused before its folder
-    // is touched, with check's message
+    // ...and the set-up `check` runs, dry (initializer, solid, driver, fluid grid): a scene the
+    // run would refuse there is refused before its folder is touched, with check's message.
+    // (The diagnostics start in the run folder itself, where a refusal leaves a status: nothing
+    // is written outside it.)
     auto silent = std::make_shared<spdlog::logger>("liquefy-setup", std::make_shared<spdlog::sinks::null_sink_mt>());
     Simulation dry(resolved, registry, silent);
-    dry.calibrate(0);
+    dry.calibrate(0, /*diagnostics=*/false);
   }
   // --force keeps the old run until the new one has started: it is moved aside
   // (OUT.replaced-PID), removed once the new run is past its initialisation, and moved back if

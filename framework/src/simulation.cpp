@@ -95,7 +95,7 @@ void Simulation::log_to(const fs::path& file) {
 
 std::string Simulation::check_report() const { return liquefy::check_report(*impl_, figures_); }
 
-void Simulation::calibrate(double budget_s) {
+void Simulation::calibrate(double budget_s, bool diagnostics) {
   auto& I = *impl_;
   auto& w = I.world;
   auto& F = figures_;
@@ -122,7 +122,7 @@ void Simulation::calibrate(double budget_s) {
   w.validate();
   I.ensure_solid();
   Stepper stepper = begin_run(I);
-  {
+  if (diagnostics) {
     // the diagnostics' start and t = 0 sample, in a scratch folder removed at once
     std::string scratch = (fs::temp_directory_path() / "liquefy-check-XXXXXX").string();
     if (!::mkdtemp(scratch.data()))

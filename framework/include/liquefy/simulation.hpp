@@ -61,7 +61,10 @@ class Simulation {
   // scenes whose initializer prepares the bed (minutes of deposit): their set-up stops at the
   // first preparation stage, and figures().calibration_note says so.
   // Uses up the simulation (run() is not possible afterwards).
-  void calibrate(double budget_s);
+  // `diagnostics`: also start the diagnostics and take their t = 0 sample, in a scratch folder
+  // under the system's temporary folder, removed at once (`check` only: a run's own set-up starts
+  // them in its folder, where a refusal leaves a status).
+  void calibrate(double budget_s, bool diagnostics = true);
   // Sends the host's and every plugin's log to this file too.
   void log_to(const std::filesystem::path& file);
   // Runs the scenario writing into run_dir (which must exist). Returns the summary.
