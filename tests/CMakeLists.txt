@@ -14,7 +14,7 @@ add_executable(liquefy_tests
   main.cpp support.cpp
   test_contact_collision.cpp test_dem_integration.cpp test_plugins.cpp test_scenario.cpp
   test_hpp_driver_measure.cpp test_runs.cpp test_fluid.cpp test_diagnostics.cpp test_matrix.cpp
-  test_contact_laws.cpp test_composing.cpp test_bad_input.cpp test_checkpoint.cpp test_safety.cpp)
+  test_contact_laws.cpp test_composing.cpp test_bad_input.cpp test_checkpoint.cpp test_safety.cpp test_surface.cpp)
 target_link_libraries(liquefy_tests PRIVATE liquefy_core liquefy_pressure liquefy_warnings Catch2::Catch2)
 target_compile_definitions(liquefy_tests PRIVATE
   LIQUEFY_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"

@@ -75,8 +75,9 @@ struct Rig {
 
 TEST_CASE("row profiles: volume-weighted velocities, porosity, exact gradient ratio", "[diagnostic][profiles]") {
   // Each lattice row moves with a known velocity; P' is linear, G (H - y) with P' = 0 at the
-  // level, so the central difference is exact except in the bottom row, where dP'/dy = 0 at the
-  // wall halves it (FluidGrid::gradient's rule). Tolerance: round-off.
+  // level, so the central difference is exact, and so is the bottom row's one-sided second-order
+  // difference (the wall rule `linear`); the legacy mirror ghost (`wall = mirror`) halves it
+  // there. Tolerance: round-off.
   World w = lattice();
   for (std::size_t i = 0; i < w.size(); ++i)
     if (w.kind[i] == GrainKind::Free) {
@@ -96,7 +97,11 @@ TEST_CASE("row profiles: volume-weighted velocities, porosity, exact gradient ra
     CHECK(r.p[k] == Approx(G * (0.28 - g.yc(k))).epsilon(1e-12));
     CHECK(r.usx[k] == Approx(0.1).epsilon(1e-12));
   }
-  CHECK(r.grad_ratio[0] == Approx(0.5 * G / gs).epsilon(1e-12));
+  CHECK(r.grad_ratio[0] == Approx(G / gs).epsilon(1e-12));
+  g.set_rules(SurfaceRule::CellAverage, WallRule::Mirror);
+  CHECK(row_profiles(g, &p, gs).grad_ratio[0] == Approx(0.5 * G / gs).epsilon(1e-12));
+  CHECK(row_profiles(g, &p, gs).grad_ratio[3] == Approx(G / gs).epsilon(1e-12));
+  g.set_rules(SurfaceRule::CellAverage, WallRule::Linear);
   // the volume-weighted mean of -0.01 y over a row, y spread evenly about its centre
   for (std::size_t k = 2; k + 2 < r.rows(); ++k) CHECK(r.usy[k] == Approx(-0.01 * g.yc(k)).epsilon(0.05));
   // interior rows of a square lattice: 1 - (pi/6) (grain volume per d^3)

@@ -172,9 +172,11 @@ TEST_CASE("runtime guard: a blow-up stops the run naming step, time and grain, o
   auto ok = cli("run " + kSmall + " --out " + dir + "/ok --quiet");
   CHECK(ok.status == 0);
   // the explicit pore-pressure step past its limit is refused at its first step (the operator's
-  // largest eigenvalue; check's phi0 estimate is lower) unless allow_unstable asks to see it fail
+  // largest eigenvalue; check's phi0 estimate is lower where the legacy surface rule leaves loose
+  // cells at the top: 0.26 against 0.12) unless allow_unstable asks to see it fail
   const std::string ex = std::string(LIQUEFY_SOURCE_DIR) + "/scenarios/verification/explicit-dpp.ini";
-  auto eu = cli("run " + ex + " --set run.dt=2.8e-7 --set run.duration=0.001 --out " + dir + "/euler --quiet");
+  auto eu = cli("run " + ex + " --set run.dt=2.8e-7 --set run.duration=0.001 --set fluid.surface=cell-average --out " +
+                dir + "/euler --quiet");
   CHECK(eu.status == 1);
   CHECK_THAT(eu.out, Contains("[fluid] integrator = euler") && Contains("> 0.25") && Contains("the explicit step is unstable"));
   auto eu2 = cli("check " + ex + " --set fluid.every=3");

@@ -70,7 +70,7 @@ class Dpp final : public GridFluid {
     std::ostringstream o;
     o.precision(4);
     o << "  explicit      forward Euler, r = D dt_c / h^2 = " << number
-      << " at the layer's phi0 (stable up to 0.25; the loose cells near the surface raise it, 2.2x "
+      << " at the layer's phi0 (stable up to 0.25; with surface = cell-average the loose cells near the surface raise it, 2.2x "
          "on the small test layer, and the run checks the real operator every 100 coupling steps)\n";
     if (number > 0.25 && !allow_unstable_)
       params_.fail("integrator", "euler needs r = D dt_c / h^2 <= 0.25, here " + std::to_string(number) +
@@ -98,7 +98,7 @@ class Dpp final : public GridFluid {
 
  protected:
   void solve(double t, double dt) override {
-    solver_->set_coefficients(grid_.phi(), kappa());
+    solver_->set_coefficients(grid_.model_phi(), kappa());
     if (euler_) {
       // One forward-Euler step: P += dt (L(P) - S) / (phi beta), after the stability number.
       const FvOperator& op = solver_->op();

@@ -51,7 +51,99 @@ FluidGrid::FluidGrid(double width, double level, double spacing, double mean_dia
   ny_ = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(level / spacing)));
   dx_ = width / static_cast<double>(nx_);
   dy_ = level / static_cast<double>(ny_);
-  for (auto* v : {&phi_, &usx_, &usy_, &r2_, &vol_}) v->assign(size(), 0.0);
+  for (auto* v : {&phi_, &usx_, &usy_, &r2_, &vol_, &phi_model_}) v->assign(size(), 0.0);
+  reset_surface();
+}
+
+void FluidGrid::set_rules(SurfaceRule surface, WallRule wall) {
+  surface_rule_ = surface;
+  wall_ = wall;
+  reset_surface();
+  if (surface_rule_ == SurfaceRule::Bed && stencil_step_ >= 0) locate_surface();
+}
+
+void FluidGrid::reset_surface() {
+  surface_h_.assign(nx_, level_);
+  top_dist_.assign(nx_, 0.5 * dy_);
+  top_row_.assign(nx_, ny_ - 1);
+  role_.assign(size(), static_cast<std::uint8_t>(CellRole::Bulk));
+  for (std::size_t ix = 0; ix < nx_; ++ix) role_[index(ix, ny_ - 1)] = static_cast<std::uint8_t>(CellRole::Top);
+  phi_bed_ = 0;
+}
+
+void FluidGrid::locate_surface() {
+  // Solid height per column (the solid volume a column holds over its area dx x d_mean: the
+  // deposit conserves each grain's volume, so this is exact whatever the kernel) and the
+  // solid fraction of each row.
+  const double per = dx_ * d_mean_;
+  std::vector<double> psi_row(ny_, 0.0);
+  double hbar = 0;
+  for (std::size_t iy = 0; iy < ny_; ++iy) {
+    double v = 0;
+    for (std::size_t ix = 0; ix < nx_; ++ix) v += vol_[index(ix, iy)];
+    psi_row[iy] = v / (static_cast<double>(nx_) * per * dy_);
+    hbar += v / (static_cast<double>(nx_) * per);
+  }
+  // The packed solid fraction psi_b: the mean of the two rows below the layer's top cells (the
+  // rows whose deposit no grain above the surface reaches), found from the mean surface
+  // hbar / psi_b by a fixed-point iteration from the densest row.
+  double psi = *std::max_element(psi_row.begin(), psi_row.end());
+  if (!(psi > 0)) {  // no grains: every column is clear water down to the wall
+    phi_bed_ = 1;
+    for (std::size_t ix = 0; ix < nx_; ++ix) {
+      surface_h_[ix] = 0;
+      top_row_[ix] = 0;
+      top_dist_[ix] = 0.25 * dy_;
+      for (std::size_t iy = 0; iy < ny_; ++iy)
+        role_[index(ix, iy)] = static_cast<std::uint8_t>(iy == 0 ? CellRole::Top : CellRole::Clear);
+    }
+    std::fill(phi_model_.begin(), phi_model_.end(), 1.0);
+    return;
+  }
+  auto top_of = [&](double s) {  // the highest row whose centre lies at least dy/4 below s
+    const double f = std::floor(s / dy_ - 0.75 + 1e-9);
+    return f <= 0 ? std::size_t{0} : std::min(ny_ - 1, static_cast<std::size_t>(f));
+  };
+  for (int it = 0; it < 4; ++it) {
+    const std::size_t j = top_of(std::min(hbar / psi, level_));
+    double sum = 0;
+    int n = 0;
+    for (std::size_t k = 1; k <= 2; ++k)
+      if (j >= k) {
+        sum += psi_row[j - k];
+        ++n;
+      }
+    const double next = n ? sum / n : psi_row[0];
+    if (!(next > 0) || next == psi) break;
+    psi = std::min(next, 1.0);
+  }
+  phi_bed_ = 1 - psi;
+  // Each column: s = the bottom of its top cell + the solid volume from there up, packed at
+  // psi_b (the deposit below that face is the bed's own: no grain above the surface reaches
+  // it); the top cell follows s (a few passes: s moves less than a cell per pass).
+  for (std::size_t ix = 0; ix < nx_; ++ix) {
+    double s = 0;
+    for (std::size_t iy = 0; iy < ny_; ++iy) s += vol_[index(ix, iy)] / per;
+    s = std::min(s / psi, level_);
+    std::size_t j = top_of(s);
+    for (int it = 0; it < 6; ++it) {
+      double above = 0;
+      for (std::size_t iy = j; iy < ny_; ++iy) above += vol_[index(ix, iy)] / per;
+      s = std::min(static_cast<double>(j) * dy_ + above / psi, level_);
+      const std::size_t jn = top_of(s);
+      if (jn == j) break;
+      j = jn;
+    }
+    surface_h_[ix] = s;
+    top_row_[ix] = j;
+    top_dist_[ix] = std::max(s - yc(j), 0.25 * dy_);
+    for (std::size_t iy = 0; iy < ny_; ++iy) {
+      const std::size_t c = index(ix, iy);
+      const CellRole r = iy < j ? CellRole::Bulk : iy == j ? CellRole::Top : CellRole::Clear;
+      role_[c] = static_cast<std::uint8_t>(r);
+      phi_model_[c] = r == CellRole::Bulk ? phi_[c] : phi_bed_;
+    }
+  }
 }
 
 FluidGrid::Stencil FluidGrid::stencil(double x, double y) const {
@@ -157,32 +249,85 @@ void FluidGrid::deposit(const World& w) {
   if (n > 0)
     for (std::size_t c = 0; c < size(); ++c)
       if (vol_[c] == 0) r2_[c] = r2m / n;
+  if (surface_rule_ == SurfaceRule::Bed) locate_surface();
 }
 
 void FluidGrid::divergence(std::vector<double>& div) const {
   div.assign(size(), 0.0);
+  const bool bed = surface_rule_ == SurfaceRule::Bed;
   for (std::size_t iy = 0; iy < ny_; ++iy)
     for (std::size_t ix = 0; ix < nx_; ++ix) {
       const std::size_t c = index(ix, iy);
+      const CellRole r = role(c);
+      if (r == CellRole::Clear) continue;  // clear water: no solid, no source
       const std::size_t e = index((ix + 1) % nx_, iy), wst = index((ix + nx_ - 1) % nx_, iy);
-      const double ue = 0.5 * (usx_[c] + usx_[e]), uw = 0.5 * (usx_[c] + usx_[wst]);
-      const double un = iy + 1 < ny_ ? 0.5 * (usy_[c] + usy_[index(ix, iy + 1)]) : usy_[c];
+      // (a face to clear water carries the cell's own velocity: no lateral solid flux there)
+      const double ue = bed && role(e) == CellRole::Clear ? usx_[c] : 0.5 * (usx_[c] + usx_[e]);
+      const double uw = bed && role(wst) == CellRole::Clear ? usx_[c] : 0.5 * (usx_[c] + usx_[wst]);
+      // the top cell's upper boundary (the top face, or the bed surface) moves with its grains
+      const double un = r == CellRole::Bulk ? 0.5 * (usy_[c] + usy_[index(ix, iy + 1)]) : usy_[c];
       const double us = iy > 0 ? 0.5 * (usy_[c] + usy_[index(ix, iy - 1)]) : 0.0;
       div[c] = (ue - uw) / dx_ + (un - us) / dy_;
     }
 }
 
+namespace {
+// d/dy at y0 of the quadratic through (y0, p0), (y1, p1), (y2, p2) (Lagrange).
+double slope3(double y0, double p0, double y1, double p1, double y2, double p2) {
+  return p0 * (2 * y0 - y1 - y2) / ((y0 - y1) * (y0 - y2)) + p1 * (y0 - y2) / ((y1 - y0) * (y1 - y2)) +
+         p2 * (y0 - y1) / ((y2 - y0) * (y2 - y1));
+}
+}  // namespace
+
 void FluidGrid::gradient(const std::vector<double>& p, std::vector<double>& gx,
                          std::vector<double>& gy) const {
   gx.assign(size(), 0.0);
   gy.assign(size(), 0.0);
+  const bool bed = surface_rule_ == SurfaceRule::Bed;
   for (std::size_t iy = 0; iy < ny_; ++iy)
     for (std::size_t ix = 0; ix < nx_; ++ix) {
       const std::size_t c = index(ix, iy);
-      gx[c] = (p[index((ix + 1) % nx_, iy)] - p[index((ix + nx_ - 1) % nx_, iy)]) / (2 * dx_);
-      const double pn = iy + 1 < ny_ ? p[index(ix, iy + 1)] : -p[c];  // P' = 0 on the top face
-      const double ps = iy > 0 ? p[index(ix, iy - 1)] : p[c];         // no flow at the wall
-      gy[c] = (pn - ps) / (2 * dy_);
+      const CellRole r = role(c);
+      if (r == CellRole::Clear) continue;  // (below: the column's top cell's)
+      const std::size_t e = index((ix + 1) % nx_, iy), wst = index((ix + nx_ - 1) % nx_, iy);
+      const bool ce = bed && role(e) == CellRole::Clear, cw = bed && role(wst) == CellRole::Clear;
+      gx[c] = ce && cw ? 0.0
+              : ce     ? (p[c] - p[wst]) / dx_
+              : cw     ? (p[e] - p[c]) / dx_
+                       : (p[e] - p[wst]) / (2 * dx_);
+      const double y0 = yc(iy);
+      if (!bed && iy > 0) {  // CellAverage, the legacy formulas: P' = 0 on the top face (ghost -P)
+        const double pn = iy + 1 < ny_ ? p[index(ix, iy + 1)] : -p[c];
+        gy[c] = (pn - p[index(ix, iy - 1)]) / (2 * dy_);
+        continue;
+      }
+      // the point above: the next cell's centre, or the top cell's boundary (P' = 0)
+      const bool top = r == CellRole::Top;
+      const double yn = top ? y0 + top_dist_[ix] : yc(iy + 1), pn = top ? 0.0 : p[index(ix, iy + 1)];
+      if (iy > 0) {  // Bed
+        gy[c] = top ? slope3(y0, p[c], yc(iy - 1), p[index(ix, iy - 1)], yn, pn)
+                    : (pn - p[index(ix, iy - 1)]) / (2 * dy_);
+        continue;
+      }
+      // row 0, at the wall
+      if (wall_ == WallRule::Mirror) {
+        gy[c] = ((bed || !top ? pn : -p[c]) - p[c]) / (2 * dy_);  // ghost P(-1) = P(0)
+      } else if (top) {
+        gy[c] = (pn - p[c]) / (yn - y0);  // one row only: linear to the surface
+      } else {
+        const bool top1 = role(index(ix, 1)) == CellRole::Top;
+        const double y2 = top1 ? yc(1) + top_dist_[ix] : yc(2);
+        const double p2 = top1 ? 0.0 : p[index(ix, 2)];
+        gy[c] = slope3(y0, p[c], yn, pn, y2, p2);
+      }
+    }
+  if (bed)  // clear water: the gradient of the bed below (the surface's grains feel it)
+    for (std::size_t ix = 0; ix < nx_; ++ix) {
+      const std::size_t t = index(ix, top_row_[ix]);
+      for (std::size_t iy = top_row_[ix] + 1; iy < ny_; ++iy) {
+        gx[index(ix, iy)] = gx[t];
+        gy[index(ix, iy)] = gy[t];
+      }
     }
 }
 
@@ -192,16 +337,25 @@ void FluidGrid::apply_forces(World& w, const std::vector<double>& gx, const std:
     throw Error("internal: fluid grid: forces on " + std::to_string(w.size()) + " grains at step " +
                 std::to_string(w.step) + ", but the last deposit saw " + std::to_string(stencils_.size()) +
                 " at step " + std::to_string(stencil_step_) + " (deposit before applying the forces)");
+  const bool bed = surface_rule_ == SurfaceRule::Bed;
+  const std::vector<double>& phi = model_phi();
   for (std::size_t i = 0; i < w.size(); ++i) {
     w.fx_ext[i] = 0;
     w.fy_ext[i] = base_fy ? (*base_fy)[i] : 0.0;
     if (w.kind[i] != GrainKind::Free || w.y[i] > level_) continue;
+    if (bed) {  // a grain wholly above its column's bed surface is in clear water
+      double cx = std::floor(w.x[i] / dx_);
+      if (!(std::abs(cx) < 1e15)) cx = 0;
+      long ix = static_cast<long>(cx) % static_cast<long>(nx_);
+      if (ix < 0) ix += static_cast<long>(nx_);
+      if (w.y[i] - w.r[i] >= surface_h_[static_cast<std::size_t>(ix)]) continue;
+    }
     const Stencil& s = stencils_[i];
     double ax = 0, ay = 0, ph = 0;
     for (int k = 0; k < 4; ++k) {
       ax += s.w[k] * gx[s.c[k]];
       ay += s.w[k] * gy[s.c[k]];
-      ph += s.w[k] * phi_[s.c[k]];
+      ph += s.w[k] * phi[s.c[k]];
     }
     const double f = sphere_volume(w.r[i]) / std::max(1.0 - ph, 1e-3);
     w.fx_ext[i] = -ax * f;

@@ -28,14 +28,29 @@ void GridFluid::declare_common(OptionSet& o) {
                "the failure")
       .real("phi_c", 0.429, "1",
             "Porosity after compaction, for the predicted front speed (Eq. 25) in check/summary",
-            Range::fraction_open());
+            Range::fraction_open())
+      .string("surface", "bed",
+              "Free-surface rule. bed: each grid column's bed surface is located from the grains "
+              "(its solid volume packed at the porosity of the rows below); P' = 0 there, the "
+              "packed part of a partly filled cell at that porosity, clear water above it without "
+              "Darcy resistance or storage. cell-average: the legacy rule, P' = 0 on the grid's top "
+              "face and a partly filled cell at the average porosity of packing and water "
+              "(docs/model.md, section 3)",
+              {"bed", "cell-average"})
+      .string("wall", "linear",
+              "Pressure gradient of the row at the wall (no flow through the wall in both). "
+              "linear: one-sided, second order, exact for a linear and for a quadratic P'; mirror: "
+              "the legacy mirror ghost, which halves a linear P' in that row",
+              {"linear", "mirror"});
 }
 
 GridFluid::GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::string name)
     : beta_(p.real("beta")), eta_(p.real("eta")), log_(std::move(log)), params_(p),
       name_(std::move(name)), rho_f_(p.real("rho_f")), level_setting_(p),
       level_(level_setting_.absolute.value_or(0.0)),
-      spacing_(p.optional_real("spacing")), phi_c_(p.real("phi_c")) {
+      spacing_(p.optional_real("spacing")), phi_c_(p.real("phi_c")),
+      surface_rule_(p.string("surface") == "cell-average" ? SurfaceRule::CellAverage : SurfaceRule::Bed),
+      wall_rule_(p.string("wall") == "mirror" ? WallRule::Mirror : WallRule::Linear) {
   allow_unstable_ = p.boolean("allow_unstable");
 }
 
@@ -96,6 +111,13 @@ void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
                  m.str());
   }
   grid_ = FluidGrid(w.width, level_, h, dmean);
+  if (n == 0 && surface_rule_ == SurfaceRule::Bed) {
+    // A fluid column without free grains (verification) is a medium up to the level: no bed
+    // surface to locate
+    surface_rule_ = SurfaceRule::CellAverage;
+    log_->info("{}: no free grains: P' = 0 at the fluid level (surface = cell-average)", name_);
+  }
+  grid_.set_rules(surface_rule_, wall_rule_);
   p_.assign(grid_.size(), 0.0);
   kappa_.assign(grid_.size(), 0.0);
   log_->info("{}: grid {} x {} cells of {:.4f} x {:.4f} m; {}", name_, grid_.nx(), grid_.ny(),
@@ -113,11 +135,14 @@ void GridFluid::restore_grid_state(const PermeabilityLaw* permeability, StateIn&
   in(level_, grid_, p_, kappa_, check_td_, check_de_, check_D_);
   if (p_.size() != grid_.size() || kappa_.size() != grid_.size() || grid_.phi().size() != grid_.size())
     throw Error(in.what() + ": the pressure field does not fit the grid");
+  // (the rules the run set up with: a fluid column without free grains runs cell-average)
+  surface_rule_ = grid_.surface_rule();
+  wall_rule_ = grid_.wall_rule();
 }
 
 void GridFluid::update(World& w, double t, double dt) {
   grid_.deposit(w);
-  perm_->evaluate(grid_.phi().data(), grid_.r2().data(), kappa_.data(), grid_.size());
+  perm_->evaluate(grid_.model_phi().data(), grid_.r2().data(), kappa_.data(), grid_.size());
   grid_.divergence(div_);
   if (dt > 0) solve(t, dt);
   grid_.gradient(p_, gx_, gy_);
@@ -250,6 +275,15 @@ void GridFluid::summarize(Summary& s) const {
   s.set("fluid.grid_ny", static_cast<long long>(grid_.ny()));
   s.set("fluid.dx_m", grid_.dx());
   s.set("fluid.dy_m", grid_.dy());
+  s.set("fluid.surface", std::string(surface_rule_ == SurfaceRule::Bed ? "bed" : "cell-average"));
+  s.set("fluid.wall", std::string(wall_rule_ == WallRule::Linear ? "linear" : "mirror"));
+  if (surface_rule_ == SurfaceRule::Bed) {
+    // the last coupling step's bed: its porosity below the surface and the mean surface height
+    double sh = 0;
+    for (double v : grid_.surface_heights()) sh += v;
+    s.set("fluid.bed_porosity", grid_.bed_porosity());
+    s.set("fluid.bed_surface_m", sh / static_cast<double>(grid_.nx()));
+  }
   if (perm_) s.set("fluid.permeability", perm_->describe());
   if (check_td_ > 0) {
     s.set("fluid.D_m2_per_s", check_D_);

@@ -24,15 +24,27 @@ void FvOperator::assemble(const FluidGrid& g, const std::vector<double>& kappa, 
   for (auto* v : {&w, &e, &s, &n, &c}) v->assign(cells, 0.0);
   const double ix2 = 1.0 / (g.dx() * g.dx()), iy2 = 1.0 / (g.dy() * g.dy());
   auto harm = [](double a, double b) { return a + b > 0 ? 2 * a * b / (a + b) : 0.0; };
+  const bool bed = g.surface_rule() == SurfaceRule::Bed;
   for (std::size_t iy = 0; iy < ny; ++iy)
     for (std::size_t ix = 0; ix < nx; ++ix) {
       const std::size_t k = g.index(ix, iy);
       const double kc = kappa[k];
-      w[k] = harm(kc, kappa[g.index((ix + nx - 1) % nx, iy)]) / eta * ix2;
-      e[k] = harm(kc, kappa[g.index((ix + 1) % nx, iy)]) / eta * ix2;
+      const CellRole r = g.role(k);
+      if (r == CellRole::Clear) {
+        // clear water above the bed: P' = 0, held by a coupling to zero on a cell's diffusion
+        // time (a cell that was bed at the last step relaxes; no neighbour sees it)
+        c[k] = -2.0 * kc / eta * iy2;
+        continue;
+      }
+      const std::size_t kw = g.index((ix + nx - 1) % nx, iy), ke = g.index((ix + 1) % nx, iy);
+      // no flow between the bed and the clear water beside it (the drainage is vertical)
+      w[k] = bed && g.role(kw) == CellRole::Clear ? 0.0 : harm(kc, kappa[kw]) / eta * ix2;
+      e[k] = bed && g.role(ke) == CellRole::Clear ? 0.0 : harm(kc, kappa[ke]) / eta * ix2;
       s[k] = iy > 0 ? harm(kc, kappa[g.index(ix, iy - 1)]) / eta * iy2 : 0.0;  // no flow
-      const double top = iy + 1 == ny ? 2.0 * kc / eta * iy2 : 0.0;  // P' = 0, dy/2 away
-      this->n[k] = iy + 1 < ny ? harm(kc, kappa[g.index(ix, iy + 1)]) / eta * iy2 : 0.0;
+      double top = 0;
+      if (r == CellRole::Top)  // P' = 0 at the top face (dy/2 away) or the bed surface
+        top = bed ? kc / eta / (g.dy() * g.top_distance(ix)) : 2.0 * kc / eta * iy2;
+      this->n[k] = r == CellRole::Bulk ? harm(kc, kappa[g.index(ix, iy + 1)]) / eta * iy2 : 0.0;
       c[k] = -(w[k] + e[k] + s[k] + this->n[k] + top);
     }
 }
@@ -304,7 +316,9 @@ void PressureDiffusion::load(StateIn& in) {
 
 void PressureDiffusion::set_coefficients(const std::vector<double>& phi,
                                          const std::vector<double>& kappa) {
-  for (std::size_t k = 0; k < g_.size(); ++k) storage_[k] = std::max(phi[k], 0.05) * beta_;
+  // phi beta per cell (clear water's porosity is 1)
+  for (std::size_t k = 0; k < g_.size(); ++k)
+    storage_[k] = g_.role(k) == CellRole::Clear ? beta_ : std::max(phi[k], 0.05) * beta_;
   op_.assemble(g_, kappa, eta_);
 }
 
@@ -405,18 +419,28 @@ DrainedPressure::DrainedPressure(const FluidGrid& grid, double eta, double refac
 DrainedPressure::~DrainedPressure() = default;
 
 void DrainedPressure::set_permeability(const std::vector<double>& kappa) {
-  if (kappa_factored_.size() == kappa.size()) {
+  // The operator depends on kappa and, with the Bed surface rule, on the surface: compare the
+  // new coefficients with the factorised ones (relative to each row's diagonal).
+  FvOperator next;
+  next.assemble(g_, kappa, eta_);
+  if (factored_) {
+    const FvOperator& o = impl_->op;
     double change = 0;
-    for (std::size_t k = 0; k < kappa.size(); ++k)
-      change = std::max(change, std::abs(kappa[k] - kappa_factored_[k]) / kappa_factored_[k]);
+    for (std::size_t k = 0; k < kappa.size(); ++k) {
+      const double d = std::abs(o.c[k]);
+      const double m = std::max({std::abs(next.c[k] - o.c[k]), std::abs(next.n[k] - o.n[k]),
+                                 std::abs(next.s[k] - o.s[k]), std::abs(next.e[k] - o.e[k]),
+                                 std::abs(next.w[k] - o.w[k])});
+      change = std::max(change, d > 0 ? m / d : (m > 0 ? HUGE_VAL : 0.0));
+    }
     if (change <= tol_) return;  // reuse the factorisation
   }
-  factorize(kappa);
+  impl_->op = std::move(next);
+  factorize();
   ++factorizations_;
 }
 
-void DrainedPressure::factorize(const std::vector<double>& kappa) {
-  impl_->op.assemble(g_, kappa, eta_);
+void DrainedPressure::factorize() {
   std::vector<Eigen::Triplet<double>> t;
   t.reserve(5 * g_.size());
   std::array<std::pair<std::size_t, double>, 5> row;
@@ -431,16 +455,22 @@ void DrainedPressure::factorize(const std::vector<double>& kappa) {
   impl_->ldlt.compute(A);
   if (impl_->ldlt.info() != Eigen::Success)
     throw Error("drained pressure: factorisation of the Poisson operator failed");
-  kappa_factored_ = kappa;
+  factored_ = true;
 }
 
-void DrainedPressure::save(StateOut& o) const { o(p_, kappa_factored_, factorizations_, solves_); }
+void DrainedPressure::save(StateOut& o) const {
+  const FvOperator& op = impl_->op;
+  o(p_, factored_, op.w, op.e, op.s, op.n, op.c, factorizations_, solves_);
+}
 
 void DrainedPressure::load(StateIn& in) {
-  in(p_, kappa_factored_, factorizations_, solves_);
-  if (p_.size() != g_.size() || (!kappa_factored_.empty() && kappa_factored_.size() != g_.size()))
+  FvOperator& op = impl_->op;
+  in(p_, factored_, op.w, op.e, op.s, op.n, op.c, factorizations_, solves_);
+  const std::size_t n = g_.size();
+  if (p_.size() != n || (factored_ && (op.w.size() != n || op.e.size() != n || op.s.size() != n ||
+                                       op.n.size() != n || op.c.size() != n)))
     throw Error(in.what() + ": the drained pressure state does not fit the grid");
-  if (!kappa_factored_.empty()) factorize(std::vector<double>(kappa_factored_));
+  if (factored_) factorize();  // the operator that was factorised: the same factor
 }
 
 void DrainedPressure::solve(const std::vector<double>& source) {

@@ -35,12 +35,23 @@ RowProfiles row_profiles(const FluidGrid& g, const std::vector<double>* pressure
     r.phi[iy] = ph / n;
     r.p[iy] = pp / n;
   }
-  if (grad_sigma0 > 0)
+  if (grad_sigma0 > 0 && pressure && !pressure->empty()) {
+    // The grid's own gradient (its surface and wall rules), averaged over each row's bed cells
+    // (clear water above the bed surface holds none)
+    std::vector<double> gx, gy;
+    g.gradient(*pressure, gx, gy);
     for (std::size_t iy = 0; iy < ny; ++iy) {
-      const double pn = iy + 1 < ny ? r.p[iy + 1] : -r.p[iy];  // P' = 0 on the top face
-      const double ps = iy > 0 ? r.p[iy - 1] : r.p[iy];        // no flow at the wall
-      r.grad_ratio[iy] = -(pn - ps) / (2 * g.dy()) / grad_sigma0;
+      double sum = 0;
+      std::size_t n = 0;
+      for (std::size_t ix = 0; ix < nx; ++ix) {
+        const std::size_t c = g.index(ix, iy);
+        if (g.role(c) == CellRole::Clear) continue;
+        sum += gy[c];
+        ++n;
+      }
+      r.grad_ratio[iy] = n ? -sum / static_cast<double>(n) / grad_sigma0 : 0.0;
     }
+  }
   return r;
 }
 

@@ -80,6 +80,8 @@ class GridFluid : public FluidModel, public FluidFields {
   double level_ = 0;  // the absolute level when given (check), the resolved one after setup
   std::optional<double> spacing_;
   double phi_c_;
+  SurfaceRule surface_rule_;
+  WallRule wall_rule_;
   const PermeabilityLaw* perm_ = nullptr;
   std::vector<double> kappa_, div_, gx_, gy_, buoy_;
   // The check's dimensionless numbers, kept for summary.json (check runs before every run)

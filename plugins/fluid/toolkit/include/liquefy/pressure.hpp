@@ -4,7 +4,9 @@
 //
 // Finite volumes: L(P)_c = sum over faces T_f (P_nb - P_c) / h^2, T_f = kappa_f / eta with the
 // harmonic mean of the two cells' kappa; periodic in x; no flow through the wall (y = 0);
-// P' = 0 on the top face (the fluid level), half a cell from the top centres.
+// P' = 0 where the grid's surface rule puts it (liquefy/fluid_grid.hpp): the top face (the
+// fluid level), half a cell from the top centres (CellAverage), or each column's bed surface,
+// top_distance() from its top cell's centre (Bed); clear-water cells are decoupled at P' = 0.
 //
 //   transient (dpp):  phi beta dP/dt = L(P) - S,      S = div u_s (held over a coupling step)
 //   drained:          L(P) = S
@@ -94,8 +96,9 @@ class PressureDiffusion {
 };
 
 // Drained limit: L(P) = S per coupling step with a sparse Cholesky factorisation (Eigen) that is
-// reused until the permeability field has changed by more than `refactor_tol` (relative, max
-// over cells) since it was factorised.
+// reused until the operator (kappa, and the surface with the Bed rule) has changed by more than
+// `refactor_tol` (largest coefficient change relative to its row's diagonal) since it was
+// factorised.
 class DrainedPressure {
  public:
   DrainedPressure(const FluidGrid& grid, double eta, double refactor_tol);
@@ -105,17 +108,18 @@ class DrainedPressure {
   const std::vector<double>& pressure() const { return p_; }
   long factorizations() const { return factorizations_; }
   long solves() const { return solves_; }
-  // Checkpoints: P', the counters and the permeability that was factorised (factorised again on
+  // Checkpoints: P', the counters and the operator that was factorised (factorised again on
   // load: the same matrix, the same factor).
   void save(StateOut& o) const;
   void load(StateIn& in);
 
  private:
   struct Impl;
-  void factorize(const std::vector<double>& kappa);
+  void factorize();  // the operator in impl_
   const FluidGrid& g_;
   double eta_, tol_;
-  std::vector<double> p_, kappa_factored_;
+  bool factored_ = false;
+  std::vector<double> p_;
   long factorizations_ = 0, solves_ = 0;
   std::unique_ptr<Impl> impl_;
 };
