@@ -37,6 +37,10 @@ add_test(NAME plot_tools
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-plot-tools.sh $<TARGET_FILE:liquefy> ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/plot-tools-test)
 set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77)
+# tools/independence (issue 28): verdicts on a synthetic matrix, the committed export read back.
+add_test(NAME independence_tool
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-independence.sh ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/independence-test)
 
 # Matrices (label `matrix`): the runner through the CLI (failures and crashes recorded, kill and
 # resume, locks, changed inputs, reproduction from resolved.ini, gather), a real single-node SLURM

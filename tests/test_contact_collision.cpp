@@ -1,4 +1,4 @@
-// Two-grain head-on collisions against the closed forms of physics.md §5 and each law's own
+// Two-grain head-on collisions against the closed forms of docs/model.md section 6 and each law's own
 // solution of the same oscillator. Time step t_c / 2000: the contact start and end are resolved
 // to one step each, so contact times carry a 0.1 % granularity; Verlet's O(dt^2) error on the
 // velocities is ~1e-6. Tolerances: 0.2 % on t_c, 0.1 % on e.
@@ -73,7 +73,7 @@ TEST_CASE("linear spring-dashpot, unclipped: t_c and e match the damped oscillat
   CHECK(c.contact_time == Approx(tc).epsilon(2e-3));
   CHECK(c.restitution == Approx(e).epsilon(1e-3));
   CHECK(c.momentum_error < 1e-12);
-  if (gamma == 2.16e5) CHECK(e == Approx(0.394).epsilon(5e-3));  // physics.md: ~0.394 (Table I)
+  if (gamma == 2.16e5) CHECK(e == Approx(0.394).epsilon(5e-3));  // docs/model.md section 6: ~0.394 (Table I)
 }
 
 TEST_CASE("linear spring-dashpot, clipped: contact ends where the force vanishes",
@@ -90,7 +90,7 @@ TEST_CASE("linear spring-dashpot, clipped: contact ends where the force vanishes
   INFO("gamma = " << gamma << ", measured t_c = " << c.contact_time << ", e = " << c.restitution);
   CHECK(c.contact_time == Approx(tc).epsilon(2e-3));
   CHECK(c.restitution == Approx(e).epsilon(1e-3));
-  if (gamma == 2.16e5) CHECK(e == Approx(0.47).epsilon(0.02));  // physics.md: ~0.47 clipped
+  if (gamma == 2.16e5) CHECK(e == Approx(0.47).epsilon(0.02));  // docs/model.md section 6: ~0.47 clipped
 }
 
 TEST_CASE("Hertz, undamped: contact time matches Hertz's closed form, e = 1",

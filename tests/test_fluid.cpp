@@ -1,4 +1,4 @@
-// Pore-pressure numerics against closed forms (physics.md §3-5): Terzaghi consolidation,
+// Pore-pressure numerics against closed forms (docs/model.md sections 2-6): Terzaghi consolidation,
 // manufactured solutions (spatial order, temporal error against the CVODE tolerance),
 // conservation, Darcy settling of a contact-free suspension, drained vs transient, and the
 // grain <-> grid interpolation.
@@ -228,6 +228,10 @@ TEST_CASE("conservation: fluid leaving through the top equals the solid volume f
 }
 
 TEST_CASE("grain <-> grid interpolation conserves solid volume and momentum", "[fluid]") {
+  // on the default grid (2 mean diameters: cloud-in-cell) and a finer one (1.5: the kernel keeps
+  // its half-width of 2 mean diameters, up to 3 x 3 cells)
+  for (double spacing : {0.02, 0.015}) {
+  INFO("spacing " << spacing);
   World w;
   w.width = 0.3;
   std::mt19937_64 rng(3);
@@ -237,7 +241,8 @@ TEST_CASE("grain <-> grid interpolation conserves solid volume and momentum", "[
     w.vx[k] = uv(rng);
     w.vy[k] = uv(rng);
   }
-  FluidGrid g(w.width, 0.25, 0.02, 0.01);
+  FluidGrid g(w.width, 0.25, spacing, 0.01);
+  CHECK(g.kernel_x() == Approx(spacing < 0.018 ? 0.02 : g.dx()));
   g.deposit(w);
   double V = 0, Mx = 0, My = 0;
   for (std::size_t i = 0; i < w.size(); ++i) {
@@ -279,6 +284,7 @@ TEST_CASE("grain <-> grid interpolation conserves solid volume and momentum", "[
   g.deposit(w);
   w.add_grain(GrainKind::Free, 0.1, 0.1, 0.005, 2640);
   CHECK_THROWS_WITH(g.apply_forces(w, gx, gy), Catch::Matchers::Contains("forces on 301 grains"));
+}
 }
 
 TEST_CASE("drained vs transient: agree at De << 1, diverge as De -> 1", "[fluid][physics]") {

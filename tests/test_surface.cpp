@@ -16,7 +16,9 @@
 
 #include "liquefy/fluid_grid.hpp"
 #include "liquefy/pressure.hpp"
+#include "liquefy/output.hpp"
 #include "liquefy/roles.hpp"
+#include "liquefy/simulation.hpp"
 #include "support.hpp"
 
 using namespace liquefy;
@@ -337,4 +339,48 @@ TEST_CASE("probe: uniform settling of a packing file, per-row support", "[.probe
     }
     WARN(o.str());
   }
+}
+
+TEST_CASE("compaction rates: every measure beside Eq. 21 at its own height, nominal and self-consistent",
+          "[diagnostic][surface]") {
+  // The small test layer under dpp for 20 ms, the rates fitted over [0, 0.02] s: the summary's
+  // Eq. 21 figures are the closed forms at each measure's height and initial porosity, with u_sy
+  // from the law's kappa0 at phi0 = 0.434 (nominal) and from kappa(phi0, <r^2>) at the run's phi0
+  // (self-consistent); each ratio is its rate over its figure. Tolerance: round-off.
+  std::string dir = temp_dir("rates");
+  std::string f = dir + "/s.ini";
+  write_file(f, "extends = " + std::string(LIQUEFY_SOURCE_DIR) + "/tests/data/small-layer.ini\n" +
+                    "[run]\nduration = 0.02\n[fluid]\nplugin = dpp\n[permeability]\nplugin = kozeny-carman\n"
+                    "[diagnostic.compaction]\nrate_window = 0, 0.02\n");
+  RunRequest req;
+  req.scenario = f;
+  req.out = dir + "/out";
+  req.quiet = true;
+  Summary s = run_scenario(req, registry());
+  auto num = [&](const std::string& k) {
+    auto v = s.get(k);
+    INFO(k);
+    REQUIRE(v);
+    return std::get<double>(*v);
+  };
+  const double g = 9.81, rho_s = 2640, rho_f = 1000, eta = 1e-3;
+  const double phi0 = num("compaction.phi0");
+  const double u_nom = num("compaction.rates.u_sy_nominal_m_per_s"), u_self = num("compaction.rates.u_sy_self_m_per_s");
+  CHECK(u_nom == Approx(num("compaction.rates.kappa_nominal_m2") / eta * (1 - 0.434) * (rho_s - rho_f) * g).epsilon(1e-12));
+  CHECK(u_self == Approx(num("compaction.rates.kappa_self_m2") / eta * (1 - phi0) * (rho_s - rho_f) * g).epsilon(1e-12));
+  for (const char* m : {"layer", "sublayer", "half", "bulk"}) {
+    const std::string k = std::string("compaction.rates.") + m + ".";
+    const double H = num(k + "height_m"), p0 = num(k + "phi0"), rate = num(k + "rate_per_s");
+    CHECK(H > 0);
+    CHECK(num(k + "eq21_self_per_s") == Approx(-u_self * (1 - p0) / H).epsilon(1e-12));
+    CHECK(num(k + "eq21_nominal_per_s") == Approx(-u_nom * (1 - 0.434) / H).epsilon(1e-12));
+    CHECK(num(k + "ratio_self") == Approx(rate / num(k + "eq21_self_per_s")).epsilon(1e-12));
+  }
+  CHECK(num("compaction.rates.sublayer.height_m") == Approx(num("compaction.height0_m") - 4 * 0.01).margin(2e-3));
+  CHECK(num("compaction.rates.half.height_m") == Approx(0.5 * num("compaction.height0_m")).epsilon(1e-12));
+  CHECK(std::isfinite(num("compaction.rates.surface.rate_m_per_s")));
+  // the sublayer's porosity in compaction.csv: the slab [0, H] at t = 0 is the summary's phi0
+  Csv c = read_csv(dir + "/out/compaction.csv");
+  REQUIRE(c.rows.size() > 3);
+  CHECK(c.rows[0][c.col("phi_sub")] == Approx(num("compaction.rates.sublayer.phi0")).epsilon(1e-8));
 }

@@ -1,4 +1,4 @@
-// linear-spring-dashpot — the paper's contact law (Sec. III A, Table I; physics.md §2).
+// linear-spring-dashpot — the paper's contact law (Sec. III A, Table I; docs/model.md section 1).
 //
 //   normal      F_n = k_n delta + gamma m_eff d(delta)/dt      (gamma in 1/s)
 //               clipped at 0 by default, so a separating pair never attracts
@@ -6,7 +6,7 @@
 //               (slip rescales the spring: xi = -F_t / k_s); no tangential damping
 //
 // Parameters: kn [N/m], ks [N/m], gamma [1/s], mu [1], clip (bool).
-// Closed forms (physics.md §5): omega0^2 = k_n/m_eff, t_c = pi / sqrt(omega0^2 - gamma^2/4),
+// Closed forms (docs/model.md section 6): omega0^2 = k_n/m_eff, t_c = pi / sqrt(omega0^2 - gamma^2/4),
 // e = exp(-gamma t_c / 2) for the unclipped force; the clipped contact ends where the force
 // vanishes, tan(omega_d t) = -gamma omega_d / (omega0^2 - gamma^2/2).
 #include <cmath>

@@ -1,5 +1,5 @@
 // consolidation — Terzaghi's one-dimensional consolidation against the fluid model's pressure
-// field (physics.md §3): a column of height H (the wall's top to the fluid level) starts at a
+// field (docs/model.md section 2): a column of height H (the wall's top to the fluid level) starts at a
 // uniform P0 ([fluid] initial_pressure), drains at the top (P' = 0) and not at the base; with
 // c = kappa / (eta phi beta),
 //   P'(z, t) = sum_m 2 P0 / M sin(M z / H) exp(-M^2 c t / H^2),  M = pi (2m + 1) / 2,

@@ -42,7 +42,10 @@
 // the front's sweep, which depends on the run's length).
 // front.csv: per window, its end t, its centre t_window, the three front heights, the mean ratio
 // and the layer porosity.
-// Parameters: window [s], threshold [1], phi_c [1], fit_from, fit_to [1], column_width [m],
+// Eq. 25's band (predicted.u_front_band_m_per_s): phi_c shifted by +-phi_c_uncertainty about
+// the passed porosities (the layer's where no passed figure exists); the tracker's own range
+// (measured.u_front_threshold_range_m_per_s): the fit at the thresholds 0.3, `threshold` and 0.7.
+// Parameters: window [s], threshold [1], phi_c [1], phi_c_uncertainty [1], fit_from, fit_to [1], column_width [m],
 // profile_times [s].
 #include <algorithm>
 #include <cmath>
@@ -114,7 +117,7 @@ class Front final : public Diagnostic {
  public:
   explicit Front(const Params& p)
       : params_(p), window_(p.real("window")), threshold_(p.real("threshold")),
-        phi_c_(p.real("phi_c")), fit_from_(p.real("fit_from")), fit_to_(p.real("fit_to")),
+        phi_c_(p.real("phi_c")), dphi_c_(p.real("phi_c_uncertainty")), fit_from_(p.real("fit_from")), fit_to_(p.real("fit_to")),
         column_(p.real("column_width")), profile_times_(p.real_list("profile_times")) {
     p.require(fit_to_ > fit_from_, "fit_to", "must exceed fit_from = " + format_value(fit_from_));
     for (double t : profile_times_)
@@ -155,13 +158,15 @@ class Front final : public Diagnostic {
     if (!avg_.add(c.world.time, row_profiles(*g, &fields_of(c.fluid)->pressure(), ref_.grad_sigma0))) return;
     const RowProfiles& m = avg_.mean();
     const std::size_t ny = m.rows();
-    double below = 0, mean = 0, still_usy = 0, still_usx = 0;
+    double below = 0, below_lo = 0, below_hi = 0, mean = 0, still_usy = 0, still_usx = 0;
     std::size_t in_layer = 0;
     for (std::size_t k = 0; k < ny; ++k) {
       if (m.y[k] >= top_) continue;  // rows above the initial surface hold no pressure gradient
       ++in_layer;
       mean += m.grad_ratio[k];
       if (m.grad_ratio[k] < threshold_) below += dy_;
+      if (m.grad_ratio[k] < 0.3) below_lo += dy_;
+      if (m.grad_ratio[k] < 0.7) below_hi += dy_;
       if (m.y[k] < ref_.height - d_mean_) {  // rows that hold grains throughout
         if (m.usy[k] > -threshold_ * ref_.u_sy0) still_usy += dy_;
         if (std::sqrt(2.0) * avg_.usx_rms()[k] > threshold_ * wall_speed_) still_usx += dy_;
@@ -172,7 +177,8 @@ class Front final : public Diagnostic {
     const double y_usx = wall_speed_ > 0 ? still_usx : kNaN;
     const LayerMeasure lm = measure_layer(c.world, column_);
     out.row(c.world.time, {avg_.t_mid(), y_front, top_ - y_front, mean, lm.porosity, still_usy, y_usx});
-    samples_.push_back({avg_.t_mid(), y_front, lm.porosity, still_usy, y_usx});
+    samples_.push_back({avg_.t_mid(), y_front, lm.porosity, still_usy, y_usx, std::min(below_lo, top_),
+                        std::min(below_hi, top_)});
     // the rows the front has passed, while below the bulk's top (see the header)
     double y_pass = y_front;
     for (std::size_t k = samples_.size() >= 3 ? samples_.size() - 3 : 0; k < samples_.size(); ++k)
@@ -224,6 +230,7 @@ class Front final : public Diagnostic {
     const double t_cross = k_c < ns ? samples_[k_c].t : -1.0;
     const auto [ff, tfit] = fit_of(&Sample::y);
     const Fit fu = fit_of(&Sample::y_usy).first;
+    const Fit flo = fit_of(&Sample::y_lo).first, fhi = fit_of(&Sample::y_hi).first;
     const Fit fx = fit_of(&Sample::y_usx).first;
     // compaction rate over the front's sweep (the linear phase)
     std::vector<double> tp, ph;
@@ -271,6 +278,24 @@ class Front final : public Diagnostic {
           phi0 > phi_c_ ? theory::front_speed(usy, phi0, phi_c_) : kNaN);
     s.set(c.name + ".predicted.u_front_measured_phi_m_per_s", u25);
     s.set(c.name + ".predicted.u_front_passed_phi_m_per_s", u_pass);
+    // Eq. 25's band: phi_c uncertain by phi_c_uncertainty (the paper's +-9.5e-4 on phi0 - phi_c
+    // ~ 0.005: +-19 %), about the passed porosities where measured, else the layer's
+    {
+      const bool passed = std::isfinite(u_pass);
+      const double p0 = passed ? phi0_pass : phi0, pc = passed ? phi_pass : phi_end;
+      const double lo = p0 > pc + dphi_c_ ? theory::front_speed(usy, p0, pc + dphi_c_) : kNaN;
+      const double hi = p0 > pc - dphi_c_ ? theory::front_speed(usy, p0, pc - dphi_c_) : kNaN;
+      s.set(c.name + ".predicted.u_front_band_m_per_s", std::vector<double>{std::min(lo, hi), std::max(lo, hi)});
+    }
+    {  // the tracker's threshold 0.3 / 0.5 / 0.7 as a range of the fitted speed
+      double lo = ff.slope, hi = ff.slope;
+      for (double v : {flo.slope, fhi.slope})
+        if (std::isfinite(v)) {
+          lo = std::min(lo, v);
+          hi = std::max(hi, v);
+        }
+      s.set(c.name + ".measured.u_front_threshold_range_m_per_s", std::vector<double>{lo, hi});
+    }
     s.set(c.name + ".measured.u_front_m_per_s", ff.slope);
     s.set(c.name + ".measured.u_front_se_m_per_s", ff.slope_se);
     s.set(c.name + ".measured.y0_m", ff.intercept);
@@ -380,6 +405,7 @@ class Front final : public Diagnostic {
  private:
   struct Sample {
     double t, y, phi, y_usy, y_usx;
+    double y_lo, y_hi;  // the front at the thresholds 0.3 and 0.7 (the tracker's own range)
   };
   template <class A, class S>
   static void fields(A& a, S& s) {
@@ -389,7 +415,7 @@ class Front final : public Diagnostic {
   double avg_window() const { return samples_.size() > 1 ? samples_[1].t - samples_[0].t : 0.0; }
 
   Params params_;
-  double window_, threshold_, phi_c_, fit_from_, fit_to_, column_;
+  double window_, threshold_, phi_c_, dphi_c_, fit_from_, fit_to_, column_;
   std::vector<double> profile_times_;
   LayerReference ref_;
   WindowedProfiles avg_;
@@ -410,6 +436,9 @@ void declare(OptionSet& o) {
             Range::fraction_open())
       .real("phi_c", 0.429, "1", "Compacted porosity for the Eq. 25 prediction",
             Range::fraction_open())
+      .real("phi_c_uncertainty", 9.5e-4, "1",
+            "Uncertainty of the compacted porosity for Eq. 25's band (the paper's: phi_c = 0.429 +- 9.5e-4)",
+            Range::non_negative())
       .real("fit_from", 0.15, "1", "Fit u_front while the front is above this fraction of the depth",
             Range::between(0, 1))
       .real("fit_to", 0.85, "1", "... and below this fraction", Range::between(0, 1))

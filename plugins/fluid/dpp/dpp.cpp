@@ -1,4 +1,4 @@
-// dpp — dynamic pore pressure (paper Eqs. 13, 17, 19; physics.md §3), the paper's DPP mode:
+// dpp — dynamic pore pressure (paper Eqs. 13, 17, 19; docs/model.md section 2), the paper's DPP mode:
 //
 //   phi beta dP'/dt = div(kappa/eta grad P') - div u_s,   P' = 0 at the level, dP'/dy = 0 at
 //   the wall, periodic in x; force on grain i: -grad P' V_i / (1 - phi), plus buoyancy.

@@ -1,4 +1,4 @@
-// drained — the De << 1 limit of the pore pressure (paper Eq. 15; physics.md §3):
+// drained — the De << 1 limit of the pore pressure (paper Eq. 15; docs/model.md section 2):
 //
 //   div(kappa/eta grad P') = div u_s   each coupling step (no storage term),
 //

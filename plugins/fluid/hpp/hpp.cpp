@@ -1,4 +1,4 @@
-// hpp — hydrostatic pore pressure (paper Sec. III B, "HPP" mode; physics.md §2).
+// hpp — hydrostatic pore pressure (paper Sec. III B, "HPP" mode; docs/model.md section 1).
 //
 //   F_buoyancy,i = V_imm,i rho_f |g|  (upward);  the dynamic term -grad P' V_i/(1 - phi) is absent.
 //

@@ -1,5 +1,5 @@
 // pair — two free grains on a horizontal line, approaching head-on: the binary collision of
-// physics.md §5, as a scenario (the restitution and contact-time verification matrices,
+// docs/model.md section 6, as a scenario (the restitution and contact-time verification matrices,
 // scenarios/matrices/verify-restitution-*.ini). No wall grains; run it with [run] gravity = 0.
 // Parameters: radius1, radius2 [m], speed [m/s] (relative approach speed, each grain moving at
 // half of it in the centre-of-mass frame), gap [m] (surface separation at t = 0), width [m]

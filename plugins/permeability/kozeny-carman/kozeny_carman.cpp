@@ -1,4 +1,4 @@
-// kozeny-carman — permeability from porosity (paper Eq. 19; physics.md §3):
+// kozeny-carman — permeability from porosity (paper Eq. 19; docs/model.md section 2):
 //
 //   kappa = alpha r2 phi^3 / (1 - phi)^2,   r2 the local mean of squared radii,
 //   kappa0 = alpha <r>^2 phi0^3 / (1 - phi0)^2   (alpha = 9.56e-6 <-> kappa0 = 6.1e-11 m^2).

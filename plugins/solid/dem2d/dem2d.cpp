@@ -1,4 +1,4 @@
-// dem2d — two-dimensional discrete elements (physics.md §1–2, paper Eqs. 17–18).
+// dem2d — two-dimensional discrete elements (docs/model.md section 1, paper Eqs. 17–18).
 //
 //   m_i du_i/dt = m_i g + sum_j F_ij + F_ext,i        I_i dw_i/dt = sum_j r_i F_t,ij
 //

@@ -51,6 +51,11 @@ FluidGrid::FluidGrid(double width, double level, double spacing, double mean_dia
   ny_ = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(level / spacing)));
   dx_ = width / static_cast<double>(nx_);
   dy_ = level / static_cast<double>(ny_);
+  // The kernel: cloud-in-cell down to 0.9 x 2 d_mean (the default spacing, rounded to fit the
+  // width and the level); below, 2 d_mean (at most two cells: a tent that wide reaches 4).
+  auto kernel = [&](double h) { return h >= 1.8 * mean_diameter ? h : std::min(2 * mean_diameter, 2 * h); };
+  kx_ = kernel(dx_);
+  ky_ = kernel(dy_);
   for (auto* v : {&phi_, &usx_, &usy_, &r2_, &vol_, &phi_model_}) v->assign(size(), 0.0);
   reset_surface();
 }
@@ -146,7 +151,53 @@ void FluidGrid::locate_surface() {
   }
 }
 
+FluidGrid::Stencil FluidGrid::wide_stencil(double x, double y) const {
+  // Tent weights max(0, 1 - |x - x_i| / k) over the cells within k, normalised to 1 in each
+  // direction (periodic in x; rows below 0 or above ny - 1 fold onto the edge rows).
+  Stencil s;
+  s.n = 0;
+  auto axis = [](double g, double k, long n, bool periodic, long* idx, double* wt) {
+    // g: the position in cells (centres at i + 0.5), k: half-width in cells
+    int m = 0;
+    double sum = 0;
+    if (!(std::abs(g) < 1e15)) g = 0;
+    const long lo = static_cast<long>(std::floor(g - 0.5 - k)) + 1, hi = static_cast<long>(std::floor(g - 0.5 + k));
+    for (long i = lo; i <= hi && m < 4; ++i) {
+      const double w = 1.0 - std::abs(g - (static_cast<double>(i) + 0.5)) / k;
+      if (w <= 0) continue;
+      long j = i;
+      if (periodic) {
+        j %= n;
+        if (j < 0) j += n;
+      } else {
+        j = std::clamp(j, 0L, n - 1);
+      }
+      int q = 0;
+      while (q < m && idx[q] != j) ++q;  // (folded rows add up)
+      if (q == m) {
+        idx[m] = j;
+        wt[m++] = 0;
+      }
+      wt[q] += w;
+      sum += w;
+    }
+    for (int q = 0; q < m; ++q) wt[q] /= sum;
+    return m;
+  };
+  long ix[4], iy[4];
+  double wx[4], wy[4];
+  const int mx = axis(x / dx_, kx_ / dx_, static_cast<long>(nx_), true, ix, wx);
+  const int my = axis(y / dy_, ky_ / dy_, static_cast<long>(ny_), false, iy, wy);
+  for (int b = 0; b < my; ++b)
+    for (int a = 0; a < mx; ++a) {
+      s.c[s.n] = index(static_cast<std::size_t>(ix[a]), static_cast<std::size_t>(iy[b]));
+      s.w[s.n++] = wx[a] * wy[b];
+    }
+  return s;
+}
+
 FluidGrid::Stencil FluidGrid::stencil(double x, double y) const {
+  if (kx_ > dx_ || ky_ > dy_) return wide_stencil(x, y);
   Stencil s;
   double gx = x / dx_ - 0.5;
   if (!(std::abs(gx) < 1e15)) gx = 0;  // a blown-up grain (the guard names it): no overflowing cast
@@ -207,7 +258,7 @@ double FluidGrid::at_height(const std::vector<double>& rows, double y, double to
 double FluidGrid::interpolate(const std::vector<double>& field, double x, double y) const {
   const Stencil s = stencil(x, y);
   double v = 0;
-  for (int k = 0; k < 4; ++k) v += s.w[k] * field[s.c[k]];
+  for (int k = 0; k < s.n; ++k) v += s.w[k] * field[s.c[k]];
   return v;
 }
 
@@ -222,7 +273,7 @@ void FluidGrid::deposit(const World& w) {
     if (w.y[i] > level_) continue;
     const double V = sphere_volume(w.r[i]) * (w.kind[i] == GrainKind::Wall ? 0.5 : 1.0);
     const Stencil& s = stencils_[i] = stencil(w.x[i], w.y[i]);
-    for (int k = 0; k < 4; ++k) {
+    for (int k = 0; k < s.n; ++k) {
       const double wv = s.w[k] * V;
       vol_[s.c[k]] += wv;
       usx_[s.c[k]] += wv * w.vx[i];
@@ -352,7 +403,7 @@ void FluidGrid::apply_forces(World& w, const std::vector<double>& gx, const std:
     }
     const Stencil& s = stencils_[i];
     double ax = 0, ay = 0, ph = 0;
-    for (int k = 0; k < 4; ++k) {
+    for (int k = 0; k < s.n; ++k) {
       ax += s.w[k] * gx[s.c[k]];
       ay += s.w[k] * gy[s.c[k]];
       ph += s.w[k] * phi[s.c[k]];

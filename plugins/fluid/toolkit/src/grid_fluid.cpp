@@ -260,7 +260,17 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
   }
   o << "  u_sy          " << usy << " m/s downward (Eq. 22, grad sigma0 = " << grad_sigma0
     << " Pa/m)\n";
-  o << "  d<phi>/dt     " << theory::compaction_rate(usy, phi0, h > 0 ? h : 1.0) << " 1/s (Eq. 21)\n";
+  o << "  d<phi>/dt     " << theory::compaction_rate(usy, phi0, h > 0 ? h : 1.0)
+    << " 1/s (Eq. 21 at the layer's phi0 and kappa(phi0); of a slab [0, H] below the surface: "
+       "this x h / H)\n";
+  if (in.permeability && grains) {
+    // the paper's nominal figures: the law's own kappa0 and phi0 = 0.434
+    const double k_nom = in.permeability->kappa0();
+    const double u_nom = theory::settling_speed(k_nom, eta_, theory::grad_sigma0(0.434, in.rho_s, rho_f_, in.gravity));
+    o << "  nominal       u_sy " << u_nom << " m/s, d<phi>/dt " << theory::compaction_rate(u_nom, 0.434, h > 0 ? h : 1.0)
+      << " 1/s, u_front " << theory::front_speed(u_nom, 0.434, 0.429)
+      << " m/s (kappa0 = " << k_nom << " m^2, phi0 = 0.434, phi_c = 0.429; Eq. 25 +-19 % for phi_c +- 9.5e-4)\n";
+  }
   o << "  u_front       " << ufront << " m/s upward (Eq. 25, phi0 = " << phi0 << ", phi_c = "
     << phi_c_ << "; the paper's 0.434 / 0.429 give " << theory::front_speed(usy, 0.434, 0.429)
     << ")\n";

@@ -1,5 +1,5 @@
 #pragma once
-// The Eulerian grid of the pore-fluid models (physics.md §3, paper Sec. III A), shared by the
+// The Eulerian grid of the pore-fluid models (docs/model.md section 2, paper Sec. III A), shared by the
 // dpp and drained plugins.
 //
 // Cells: nx x ny, spacing dx x dy (dx = L / nx, dy = level / ny, both close to the requested
@@ -7,7 +7,10 @@
 // level; periodic in x. Unknowns sit at cell centres (finite volumes).
 //
 // Grain -> grid: bilinear (cloud-in-cell) weights of each grain's volume on the four nearest
-// cell centres (rows beyond the first and last centre clamp to them):
+// cell centres (rows beyond the first and last centre clamp to them). On a grid finer than 2
+// mean diameters the kernel keeps the default grid's width: a tent of half-width 2 d_mean in
+// each direction over the cells it reaches (up to 4 x 4; normalised; rows beyond the grid fold
+// onto the first and last), so that the porosity's noise does not grow as the grid is refined:
 //   phi = 1 - sum w V / (dx dy d_mean)   (3D porosity of a monolayer one mean diameter thick)
 //   u_s = sum w V u / sum w V,           r2 = sum w V r^2 / sum w V
 // Wall grains contribute the upper halves of their volumes to phi (and their velocity to u_s).
@@ -77,6 +80,9 @@ class FluidGrid {
   std::size_t size() const { return nx_ * ny_; }
   double dx() const { return dx_; }
   double dy() const { return dy_; }
+  // The deposit kernel's half-widths: the spacing (cloud-in-cell), or 2 d_mean on a finer grid.
+  double kernel_x() const { return kx_; }
+  double kernel_y() const { return ky_; }
   double level() const { return level_; }
   std::size_t index(std::size_t ix, std::size_t iy) const { return iy * nx_ + ix; }
   double yc(std::size_t iy) const { return (static_cast<double>(iy) + 0.5) * dy_; }
@@ -146,16 +152,20 @@ class FluidGrid {
   const std::vector<double>& solid_volume() const { return vol_; }
 
  private:
+  // A grain's weights: 4 cells (cloud-in-cell), up to 16 with the widened kernel.
   struct Stencil {
-    std::size_t c[4];
-    double w[4];
+    std::size_t c[16];
+    double w[16];
+    int n = 4;
   };
   Stencil stencil(double x, double y) const;
+  Stencil wide_stencil(double x, double y) const;
 
   void reset_surface();  // every column's top cell at the top row (CellAverage)
 
   std::size_t nx_ = 0, ny_ = 0;
   double width_ = 0, level_ = 0, dx_ = 0, dy_ = 0, d_mean_ = 0;
+  double kx_ = 0, ky_ = 0;  // the deposit kernel's half-widths (max(spacing, 2 d_mean))
   SurfaceRule surface_rule_ = SurfaceRule::CellAverage;
   WallRule wall_ = WallRule::Linear;
   std::vector<double> phi_, usx_, usy_, r2_, vol_;
@@ -171,7 +181,7 @@ class FluidGrid {
   // between coupling steps).
   template <class A, class S>
   static void fields(A& a, S& g) {
-    a(g.nx_, g.ny_, g.width_, g.level_, g.dx_, g.dy_, g.d_mean_, g.phi_, g.usx_, g.usy_, g.r2_, g.vol_,
+    a(g.nx_, g.ny_, g.width_, g.level_, g.dx_, g.dy_, g.d_mean_, g.kx_, g.ky_, g.phi_, g.usx_, g.usy_, g.r2_, g.vol_,
       g.surface_rule_, g.wall_, g.surface_h_, g.top_dist_, g.phi_model_, g.top_row_, g.role_,
       g.phi_bed_);
   }

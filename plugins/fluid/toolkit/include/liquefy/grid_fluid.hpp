@@ -1,7 +1,7 @@
 #pragma once
 // Common part of the grid-based pore-fluid plugins (dpp, drained): fluid level, grid, grain ->
 // grid fields, permeability, buoyancy plus the dynamic force -grad P' V / (1 - phi) on the
-// grains, and the derived figures of `liquefy check` (physics.md §3-4).
+// grains, and the derived figures of `liquefy check` (docs/model.md sections 2-5).
 // A subclass only solves for P' (solve()).
 #include <memory>
 #include <string>

@@ -1,5 +1,5 @@
 #pragma once
-// Pore-pressure solvers on a FluidGrid (physics.md §3, paper Eqs. 13 and 15), used by the dpp and
+// Pore-pressure solvers on a FluidGrid (docs/model.md section 2, paper Eqs. 13 and 15), used by the dpp and
 // drained plugins and driven directly by the verification tests.
 //
 // Finite volumes: L(P)_c = sum over faces T_f (P_nb - P_c) / h^2, T_f = kappa_f / eta with the

@@ -1,5 +1,5 @@
 #pragma once
-// The theory's closed forms (paper Sec. V; physics.md §4), in one place for `check`'s report,
+// The theory's closed forms (paper Sec. V; docs/model.md sections 5-6), in one place for `check`'s report,
 // the front tracker and the tests. Signs: u_sy is the magnitude of the grains' settling speed
 // (downward), u_front the front's upward speed.
 namespace liquefy::theory {
