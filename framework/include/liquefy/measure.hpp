@@ -1,7 +1,7 @@
 #pragma once
 // Layer measurements shared by diagnostics, initializers and tests.
 //
-// Mean 3D monolayer porosity of the layer (physics.md §1, §3): the layer is the slab from the
+// Mean 3D monolayer porosity of the layer (docs/model.md sections 1, 5): the layer is the slab from the
 // base (the wall grains' centre line, y = 0) to its surface height H, the mean over columns of
 // width `column_width` of the highest free-grain top; the grains are spheres in a cell one mean
 // diameter d thick:   phi = 1 - V_solid / (L H d),

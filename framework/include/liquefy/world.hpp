@@ -1,6 +1,6 @@
 #pragma once
 // World state: grains in structure-of-arrays form, 2D (x, y, rotation about z), periodic in x.
-// Grains are spheres in a monolayer: m = 4/3 pi r^3 rho_s, I = 2/5 m r^2 (physics.md §1).
+// Grains are spheres in a monolayer: m = 4/3 pi r^3 rho_s, I = 2/5 m r^2 (docs/model.md section 1).
 // Wall grains (the glued, shaken half-grains) have infinite mass: inv_m = inv_I = 0; the driver
 // sets their position and velocity.
 #include <cstdint>
