@@ -28,7 +28,7 @@
 //     whose centre lies at least a quarter cell below s) is packed at phi_b, and its flux to
 //     P' = 0 runs over its true distance s - y_c (a ghost point: exact for a linear P'). Its
 //     storage is its own cell's (phi_b beta): on Terzaghi's column that node-centred choice is
-//     as accurate as a surface on a cell face (a control volume stretched to s doubles the
+//     as accurate as a surface on a cell face (a control volume stretched to s triples the worst
 //     error; docs/model.md). Cells above it are clear water: P' = 0, decoupled.
 // The wall (WallRule): dP'/dy = 0 on the wall face (no flow) in the operator; row 0's gradient
 //   for the forces is Linear: (-3 P0 + 4 P1 - P2) / (2 dy), exact for any quadratic (a linear
