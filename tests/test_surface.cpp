@@ -10,8 +10,6 @@
 // errors printed: the reason for the new rules.
 #include <catch2/catch.hpp>
 #include <cmath>
-#include <cstdlib>
-#include <fstream>
 #include <sstream>
 
 #include "liquefy/fluid_grid.hpp"
@@ -272,72 +270,6 @@ TEST_CASE("bed surface and wall: the gradient is exact for a linear P' in every 
     CHECK(g.top_distance(ix) == Approx(g.surface_height(ix) - g.yc(4)).epsilon(1e-9));
     CHECK(g.role(g.index(ix, 3)) == CellRole::Bulk);
     CHECK(g.role(g.index(ix, 5)) == CellRole::Clear);
-  }
-}
-
-TEST_CASE("probe: uniform settling of a packing file, per-row support", "[.probe]") {
-  // (hidden: a diagnostic) every free grain of a packing falls at u; the fluid force over the
-  // buoyant weight at the speed the force would carry it, per grid row.
-  const char* path = std::getenv("PROBE_PACKING");
-  REQUIRE(path);
-  World w;
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.rfind("# width", 0) == 0) w.width = std::stod(line.substr(8));
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream l(line);
-    int kind;
-    long id;
-    double x, y, r, th, vx, vy, om;
-    l >> kind >> id >> x >> y >> r >> th >> vx >> vy >> om;
-    auto i = w.add_grain(kind ? GrainKind::Wall : GrainKind::Free, x, y, r, kRhoS);
-    if (!kind) w.vy[i] = -1e-3;
-  }
-  double top = 0, dsum = 0;
-  int nf = 0;
-  for (std::size_t i = 0; i < w.size(); ++i)
-    if (w.kind[i] == GrainKind::Free) {
-      top = std::max(top, w.y[i] + w.r[i]);
-      dsum += 2 * w.r[i];
-      ++nf;
-    }
-  const double dm = dsum / static_cast<double>(nf);
-  const auto law = make<PermeabilityLaw>("kozeny-carman", {{"kappa0", "3.05e-10"}});
-  for (const Rules& r : {kBed, kLegacy}) {
-    FluidGrid g(w.width, top, 2 * dm, dm);
-    g.set_rules(r.surface, r.wall);
-    g.deposit(w);
-    std::vector<double> div, gx, gy;
-    g.divergence(div);
-    DrainedPressure d(g, kEta, 0.0);
-    auto kap = kappa_of(g, *law);
-    d.set_permeability(kap);
-    d.solve(div);
-    g.gradient(d.pressure(), gx, gy);
-    g.apply_forces(w, gx, gy);
-    std::vector<double> f(g.ny(), 0.0), wt(g.ny(), 0.0);
-    for (std::size_t i = 0; i < w.size(); ++i) {
-      if (w.kind[i] != GrainKind::Free) continue;
-      const auto j = std::min(g.ny() - 1, static_cast<std::size_t>(w.y[i] / g.dy()));
-      f[j] += w.fy_ext[i];
-      wt[j] += (kRhoS - kRhoF) * kG * sphere_volume(w.r[i]);
-    }
-    std::ostringstream o;
-    o << r.name << ": bed porosity " << g.bed_porosity() << ", surface";
-    for (std::size_t ix = 0; ix < g.nx(); ++ix) o << " " << g.surface_height(ix);
-    o << "\n";
-    for (std::size_t j = 0; j < g.ny(); ++j) {
-      double ph = 0, mp = 0, k = 0;
-      for (std::size_t ix = 0; ix < g.nx(); ++ix) {
-        ph += g.phi()[g.index(ix, j)] / static_cast<double>(g.nx());
-        mp += g.model_phi()[g.index(ix, j)] / static_cast<double>(g.nx());
-        k += kap[g.index(ix, j)] / static_cast<double>(g.nx());
-      }
-      o << "row " << j << " y " << g.yc(j) << " phi " << ph << " model phi " << mp << " kappa " << k
-        << " force/weight at 1 mm/s " << f[j] / wt[j] << "\n";
-    }
-    WARN(o.str());
   }
 }
 

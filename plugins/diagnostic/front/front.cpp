@@ -278,23 +278,10 @@ class Front final : public Diagnostic {
           phi0 > phi_c_ ? theory::front_speed(usy, phi0, phi_c_) : kNaN);
     s.set(c.name + ".predicted.u_front_measured_phi_m_per_s", u25);
     s.set(c.name + ".predicted.u_front_passed_phi_m_per_s", u_pass);
-    // Eq. 25's band: phi_c uncertain by phi_c_uncertainty (the paper's +-9.5e-4 on phi0 - phi_c
-    // ~ 0.005: +-19 %), about the passed porosities where measured, else the layer's
     {
       const bool passed = std::isfinite(u_pass);
-      const double p0 = passed ? phi0_pass : phi0, pc = passed ? phi_pass : phi_end;
-      const double lo = p0 > pc + dphi_c_ ? theory::front_speed(usy, p0, pc + dphi_c_) : kNaN;
-      const double hi = p0 > pc - dphi_c_ ? theory::front_speed(usy, p0, pc - dphi_c_) : kNaN;
-      s.set(c.name + ".predicted.u_front_band_m_per_s", std::vector<double>{std::min(lo, hi), std::max(lo, hi)});
-    }
-    {  // the tracker's threshold 0.3 / 0.5 / 0.7 as a range of the fitted speed
-      double lo = ff.slope, hi = ff.slope;
-      for (double v : {flo.slope, fhi.slope})
-        if (std::isfinite(v)) {
-          lo = std::min(lo, v);
-          hi = std::max(hi, v);
-        }
-      s.set(c.name + ".measured.u_front_threshold_range_m_per_s", std::vector<double>{lo, hi});
+      set_front_ranges(s, c.name, usy, passed ? phi0_pass : phi0, passed ? phi_pass : phi_end, ff.slope,
+                       {flo.slope, fhi.slope});
     }
     s.set(c.name + ".measured.u_front_m_per_s", ff.slope);
     s.set(c.name + ".measured.u_front_se_m_per_s", ff.slope_se);
@@ -403,6 +390,23 @@ class Front final : public Diagnostic {
   void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { fields(in, *this); }
 
  private:
+  // Eq. 25's band: phi_c uncertain by phi_c_uncertainty (the paper's +-9.5e-4 on phi0 - phi_c ~
+  // 0.005: +-19 %) about phi0, pc (the passed porosities where measured, else the layer's); and
+  // the tracker's threshold 0.3 / `threshold` / 0.7 as a range of the fitted speed.
+  void set_front_ranges(Summary& s, const std::string& name, double usy, double p0, double pc, double u_fit,
+                        std::initializer_list<double> u_other) const {
+    const double lo = p0 > pc + dphi_c_ ? theory::front_speed(usy, p0, pc + dphi_c_) : kNaN;
+    const double hi = p0 > pc - dphi_c_ ? theory::front_speed(usy, p0, pc - dphi_c_) : kNaN;
+    s.set(name + ".predicted.u_front_band_m_per_s", std::vector<double>{std::min(lo, hi), std::max(lo, hi)});
+    double a = u_fit, b = u_fit;
+    for (double v : u_other)
+      if (std::isfinite(v)) {
+        a = std::min(a, v);
+        b = std::max(b, v);
+      }
+    s.set(name + ".measured.u_front_threshold_range_m_per_s", std::vector<double>{a, b});
+  }
+
   struct Sample {
     double t, y, phi, y_usy, y_usx;
     double y_lo, y_hi;  // the front at the thresholds 0.3 and 0.7 (the tracker's own range)

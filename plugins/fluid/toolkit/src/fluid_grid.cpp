@@ -81,7 +81,8 @@ void FluidGrid::locate_surface() {
   // deposit conserves each grain's volume, so this is exact whatever the kernel) and the
   // solid fraction of each row.
   const double per = dx_ * d_mean_;
-  std::vector<double> psi_row(ny_, 0.0);
+  std::vector<double>& psi_row = psi_row_;
+  psi_row.assign(ny_, 0.0);
   double hbar = 0;
   for (std::size_t iy = 0; iy < ny_; ++iy) {
     double v = 0;

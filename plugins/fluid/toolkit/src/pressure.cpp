@@ -408,7 +408,8 @@ void PressureDiffusion::advance(double t0, double t1) {
 
 struct DrainedPressure::Impl {
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
-  FvOperator op;
+  FvOperator op;    // the factorised operator
+  FvOperator next;  // the current one (kept: no allocation per coupling step)
 };
 
 DrainedPressure::DrainedPressure(const FluidGrid& grid, double eta, double refactor_tol)
@@ -421,7 +422,7 @@ DrainedPressure::~DrainedPressure() = default;
 void DrainedPressure::set_permeability(const std::vector<double>& kappa) {
   // The operator depends on kappa and, with the Bed surface rule, on the surface: compare the
   // new coefficients with the factorised ones (relative to each row's diagonal).
-  FvOperator next;
+  FvOperator& next = impl_->next;
   next.assemble(g_, kappa, eta_);
   if (factored_) {
     const FvOperator& o = impl_->op;
@@ -435,7 +436,7 @@ void DrainedPressure::set_permeability(const std::vector<double>& kappa) {
     }
     if (change <= tol_) return;  // reuse the factorisation
   }
-  impl_->op = std::move(next);
+  std::swap(impl_->op, next);
   factorize();
   ++factorizations_;
 }

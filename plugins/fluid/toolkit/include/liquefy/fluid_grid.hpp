@@ -174,6 +174,7 @@ class FluidGrid {
   std::vector<std::size_t> top_row_;
   std::vector<std::uint8_t> role_;
   double phi_bed_ = 0;
+  std::vector<double> psi_row_;  // locate_surface()'s scratch: each row's solid fraction
   std::vector<Stencil> stencils_;  // per grain, from the last deposit() (not saved: it redoes them)
   std::int64_t stencil_step_ = -1;  // the world's step at that deposit
 
