@@ -82,6 +82,12 @@ add_test(NAME paper_claims
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-paper-claims.py ${PROJECT_SOURCE_DIR}
           ${PROJECT_BINARY_DIR}/paper-claims-test)
 set_tests_properties(paper_claims PROPERTIES LABELS matrix)
+# tools/paper-claims --claims / --long: the DPP claims with packings as replicas, each verdict both
+# ways, the presets table, pending cells, refusals (issue 28).
+add_test(NAME paper_claims_replicas
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-paper-claims-replicas.py ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/paper-claims-replicas-test)
+set_tests_properties(paper_claims_replicas PROPERTIES LABELS matrix)
 # tools/settling-rows: the row means of a constructed run's profiles against Eq. 22 and Darcy.
 add_test(NAME settling_rows
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check-settling-rows.py ${PROJECT_SOURCE_DIR}

@@ -156,7 +156,10 @@ TEST_CASE("profiles plugin writes the (y, t) map, averaged over cycles", "[diagn
   const Csv csv = read_csv(rig.dir + "/profiles.csv");
   const std::size_t windows = 3;  // 0.5 s of 1/6 s windows
   REQUIRE(csv.rows.size() == windows * g.ny());
-  CHECK(csv.names == std::vector<std::string>{"t", "y", "usx", "usy", "phi", "P", "grad_ratio", "usx_rms"});
+  CHECK(csv.names ==
+        std::vector<std::string>{"t", "y", "usx", "usy", "phi", "P", "grad_ratio", "usx_rms", "P_sd", "div_rms"});
+  // P' is uniform across each row: no spread about the row's mean
+  for (const auto& row : csv.rows) CHECK(row[csv.col("P_sd")] == Approx(0.0).margin(1e-9));
   // the first window: samples 0 .. 167 ms (the first at or after 1/6 s closes it), mean time
   // 83.5 ms, mean P' = 1000 t there (P' is linear in t)
   CHECK(csv.rows[0][csv.col("t")] == Approx(0.0835).epsilon(1e-9));

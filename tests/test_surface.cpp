@@ -9,6 +9,7 @@
 // The legacy rules (surface = cell-average, wall = mirror) are run beside the default and their
 // errors printed: the reason for the new rules.
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -315,4 +316,80 @@ TEST_CASE("compaction rates: every measure beside Eq. 21 at its own height, nomi
   Csv c = read_csv(dir + "/out/compaction.csv");
   REQUIRE(c.rows.size() > 3);
   CHECK(c.rows[0][c.col("phi_sub")] == Approx(num("compaction.rates.sublayer.phi0")).epsilon(1e-8));
+}
+
+namespace {
+// The paper's rough base in miniature: 24 touching grains of radii 0.42-0.55 d (polydisperse, as
+// the packings' wall), centred on y = 0 from x = offset, all moving at vx = u.
+void add_rough_wall(World& w, double offset, double u) {
+  std::vector<double> r(24);
+  double sum = 0;
+  for (std::size_t m = 0; m < r.size(); ++m) {
+    const double f = std::fmod(0.618034 * static_cast<double>(m), 1.0);
+    r[m] = kD / 2 * (0.85 + 0.25 * f);
+    sum += 2 * r[m];
+  }
+  double x = offset;
+  for (std::size_t m = 0; m < r.size(); ++m) {
+    x += r[m] * kWidth / sum;
+    const auto i = w.add_grain(GrainKind::Wall, std::fmod(x, kWidth), 0.0, r[m], kRhoS);
+    w.vx[i] = u;
+    x += r[m] * kWidth / sum;
+  }
+}
+}  // namespace
+
+TEST_CASE("wall velocity: a rough wall sliding under a bed at rest is no strain of the solid; "
+          "with the wall's grains in u_s the deposit makes one, excluded it is zero",
+          "[fluid][surface][wall]") {
+  // The paper's base: polydisperse grains glued at y = 0, touching, moving with the drive at U (A omega = 0.103 m/s at A = 0.431 cm, Gamma = 0.25); above it the lattice bed at
+  // rest (the liquefied bed does not follow the wall). The solid's strain rate is zero (each
+  // part moves rigidly); the wall's grains slide past the fixed cells, so each row-0 cell's
+  // share of them changes with the offset. include (the legacy deposit) blends the wall's
+  // velocity into u_s by that share: div u_s ~ U d(share)/dx, against Eq. 21's compaction rate
+  // of ~1.2e-3 1/s on the paper layer. exclude: exactly zero. phi is the same either way.
+  // (A bed moving with the wall, below: uniform u_s, zero in both.)
+  constexpr double kU = 0.103;
+  double worst_include = 0;
+  for (int k = 0; k < 8; ++k) {  // the wall's offset across one grain pitch
+    World w = lattice(24);
+    const double offset = kD * k / 8.0;
+    add_rough_wall(w, offset, kU);
+    std::vector<double> phi[2], div[2];
+    std::size_t nx = 0;
+    for (int mode = 0; mode < 2; ++mode) {
+      FluidGrid g(kWidth, kLevel, 2 * kD, kD);
+      nx = g.nx();
+      g.set_rules(SurfaceRule::Bed, WallRule::Linear);
+      g.set_wall_velocity(mode == 0 ? WallVelocity::Include : WallVelocity::Exclude);
+      g.deposit(w);
+      g.divergence(div[mode]);
+      phi[mode] = g.phi();
+    }
+    CHECK(phi[0] == phi[1]);
+    for (double d : div[1]) CHECK(d == 0.0);
+    double rms = 0;
+    for (std::size_t ix = 0; ix < nx; ++ix) rms += div[0][ix] * div[0][ix];  // row 0
+    rms = std::sqrt(rms / static_cast<double>(nx));
+    worst_include = std::max(worst_include, rms);
+  }
+  // measured: include's row 0 carries an rms div u_s of 0.043 1/s on this uniform bed, 35 times
+  // Eq. 21's rate (a random packing's row 0, whose free volume varies across x too, more)
+  WARN("wall grains in u_s (include): row 0's rms div u_s up to " << worst_include << " 1/s at U = " << kU
+                                                                  << " m/s; exclude: 0");
+  CHECK(worst_include > 10 * 1.2e-3);
+
+  // A bed moving with the wall (no slip): uniform u_s, no divergence in either mode
+  World w = lattice(24, 0.0);
+  for (std::size_t i = 0; i < w.size(); ++i) w.vx[i] = kU;
+  add_rough_wall(w, 0.3 * kD, kU);
+  for (auto mode : {WallVelocity::Include, WallVelocity::Exclude}) {
+    FluidGrid g(kWidth, kLevel, 2 * kD, kD);
+    g.set_rules(SurfaceRule::Bed, WallRule::Linear);
+    g.set_wall_velocity(mode);
+    g.deposit(w);
+    std::vector<double> div;
+    g.divergence(div);
+    for (double d : div) CHECK(d == Approx(0.0).margin(1e-12));
+  }
 }

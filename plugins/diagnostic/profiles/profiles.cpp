@@ -3,9 +3,11 @@
 // field). With a grid fluid (dpp, drained) the rows are the fluid grid's; otherwise (hpp, no
 // fluid) the diagnostic deposits the grains on a grid of its own, `spacing` apart, up to the
 // fluid level (or the layer's top plus two diameters).
-// Rows of profiles.csv: t, y, usx, usy, phi, P, grad_ratio, usx_rms: one per grid row and
-// output time; with cycles = k (or window > 0) each output is the mean over k shaking periods
-// and t is the window's centre (usx_rms: root mean square of usx over the window).
+// Rows of profiles.csv: t, y, usx, usy, phi, P, grad_ratio, usx_rms, P_sd, div_rms: one per
+// grid row and output time; with cycles = k (or window > 0) each output is the mean over k shaking periods
+// and t is the window's centre (usx_rms: root mean square of usx over the window; P_sd: the
+// standard deviation of P' across the row's bed cells, the window's mean; div_rms: the rms of
+// div u_s over the row's bed cells and the window).
 // Parameters: cycles, window [s], spacing [m], column_width [m].
 #include <cmath>
 #include <optional>
@@ -60,7 +62,7 @@ class Profiles final : public Diagnostic {
       }
       own_.emplace(w.width, level, spacing, d);
     }
-    out.columns({"y", "usx", "usy", "phi", "P", "grad_ratio", "usx_rms"});
+    out.columns({"y", "usx", "usy", "phi", "P", "grad_ratio", "usx_rms", "P_sd", "div_rms"});
   }
 
   void execute(const DiagnosticContext& c, TimeSeries& out) override {
@@ -77,7 +79,7 @@ class Profiles final : public Diagnostic {
     const RowProfiles& m = avg_.mean();
     for (std::size_t k = 0; k < m.rows(); ++k)
       out.row(avg_.t_mid(), {m.y[k], m.usx[k], m.usy[k], m.phi[k], m.p[k], m.grad_ratio[k],
-                             avg_.usx_rms()[k]});
+                             avg_.usx_rms()[k], m.p_sd[k], m.div_rms[k]});
     ++outputs_;
   }
 

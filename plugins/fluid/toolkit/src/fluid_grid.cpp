@@ -270,26 +270,35 @@ void FluidGrid::deposit(const World& w) {
   std::fill(r2_.begin(), r2_.end(), 0.0);
   stencils_.resize(w.size());
   stencil_step_ = w.step;
+  const bool exclude = wall_velocity_ == WallVelocity::Exclude;
+  if (exclude) vol_moving_.assign(size(), 0.0);
   for (std::size_t i = 0; i < w.size(); ++i) {
     if (w.y[i] > level_) continue;
-    const double V = sphere_volume(w.r[i]) * (w.kind[i] == GrainKind::Wall ? 0.5 : 1.0);
+    const bool wall = w.kind[i] == GrainKind::Wall;
+    const double V = sphere_volume(w.r[i]) * (wall ? 0.5 : 1.0);
     const Stencil& s = stencils_[i] = stencil(w.x[i], w.y[i]);
+    const bool moving = !(exclude && wall);  // its velocity enters u_s
     for (int k = 0; k < s.n; ++k) {
       const double wv = s.w[k] * V;
       vol_[s.c[k]] += wv;
-      usx_[s.c[k]] += wv * w.vx[i];
-      usy_[s.c[k]] += wv * w.vy[i];
+      if (moving) {
+        usx_[s.c[k]] += wv * w.vx[i];
+        usy_[s.c[k]] += wv * w.vy[i];
+        if (exclude) vol_moving_[s.c[k]] += wv;
+      }
       r2_[s.c[k]] += wv * w.r[i] * w.r[i];
     }
   }
   const double cell = dx_ * dy_ * d_mean_;
   for (std::size_t c = 0; c < size(); ++c) {
     phi_[c] = 1.0 - vol_[c] / cell;
-    if (vol_[c] > 0) {
-      usx_[c] /= vol_[c];
-      usy_[c] /= vol_[c];
-      r2_[c] /= vol_[c];
+    // (Exclude: a cell holding only the wall's grains has u_s = 0, the wall's frame at rest)
+    const double vu = exclude ? vol_moving_[c] : vol_[c];
+    if (vu > 0) {
+      usx_[c] /= vu;
+      usy_[c] /= vu;
     }
+    if (vol_[c] > 0) r2_[c] /= vol_[c];
   }
   // Empty cells take the mean r^2 of the grid (they only matter through a capped kappa).
   double r2m = 0, n = 0;

@@ -41,7 +41,13 @@ void GridFluid::declare_common(OptionSet& o) {
               "Pressure gradient of the row at the wall (no flow through the wall in both). "
               "linear: one-sided, second order, exact for a linear and for a quadratic P'; mirror: "
               "the legacy mirror ghost, which halves a linear P' in that row",
-              {"linear", "mirror"});
+              {"linear", "mirror"})
+      .string("wall_velocity", "include",
+              "Whether the glued wall grains' velocity (the drive's) enters the cells' solid "
+              "velocity u_s and so div u_s. include: like any grain's (the legacy deposit); "
+              "exclude: u_s is the free grains' mean, the wall's rigid translation having no "
+              "divergence. Their volume enters phi either way (docs/model.md, section 4)",
+              {"include", "exclude"});
 }
 
 GridFluid::GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::string name)
@@ -50,7 +56,8 @@ GridFluid::GridFluid(const Params& p, std::shared_ptr<spdlog::logger> log, std::
       level_(level_setting_.absolute.value_or(0.0)),
       spacing_(p.optional_real("spacing")), phi_c_(p.real("phi_c")),
       surface_rule_(p.string("surface") == "cell-average" ? SurfaceRule::CellAverage : SurfaceRule::Bed),
-      wall_rule_(p.string("wall") == "mirror" ? WallRule::Mirror : WallRule::Linear) {
+      wall_rule_(p.string("wall") == "mirror" ? WallRule::Mirror : WallRule::Linear),
+      wall_velocity_(p.string("wall_velocity") == "exclude" ? WallVelocity::Exclude : WallVelocity::Include) {
   allow_unstable_ = p.boolean("allow_unstable");
 }
 
@@ -118,6 +125,7 @@ void GridFluid::setup(World& w, const PermeabilityLaw* permeability) {
     log_->info("{}: no free grains: P' = 0 at the fluid level (surface = cell-average)", name_);
   }
   grid_.set_rules(surface_rule_, wall_rule_);
+  grid_.set_wall_velocity(wall_velocity_);
   p_.assign(grid_.size(), 0.0);
   kappa_.assign(grid_.size(), 0.0);
   log_->info("{}: grid {} x {} cells of {:.4f} x {:.4f} m; {}", name_, grid_.nx(), grid_.ny(),
@@ -138,6 +146,7 @@ void GridFluid::restore_grid_state(const PermeabilityLaw* permeability, StateIn&
   // (the rules the run set up with: a fluid column without free grains runs cell-average)
   surface_rule_ = grid_.surface_rule();
   wall_rule_ = grid_.wall_rule();
+  wall_velocity_ = grid_.wall_velocity();
 }
 
 void GridFluid::update(World& w, double t, double dt) {
@@ -287,6 +296,7 @@ void GridFluid::summarize(Summary& s) const {
   s.set("fluid.dy_m", grid_.dy());
   s.set("fluid.surface", std::string(surface_rule_ == SurfaceRule::Bed ? "bed" : "cell-average"));
   s.set("fluid.wall", std::string(wall_rule_ == WallRule::Linear ? "linear" : "mirror"));
+  s.set("fluid.wall_velocity", std::string(wall_velocity_ == WallVelocity::Exclude ? "exclude" : "include"));
   if (surface_rule_ == SurfaceRule::Bed) {
     // the last coupling step's bed: its porosity below the surface and the mean surface height
     double sh = 0;

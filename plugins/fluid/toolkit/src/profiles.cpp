@@ -1,5 +1,6 @@
 #include "liquefy/profiles.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "liquefy/fluid_fields.hpp"
@@ -9,7 +10,7 @@
 namespace liquefy {
 
 void RowProfiles::resize(std::size_t n) {
-  for (auto* v : {&y, &usx, &usy, &phi, &p, &grad_ratio}) v->assign(n, 0.0);
+  for (auto* v : {&y, &usx, &usy, &phi, &p, &grad_ratio, &p_sd, &div_rms}) v->assign(n, 0.0);
 }
 
 RowProfiles row_profiles(const FluidGrid& g, const std::vector<double>* pressure,
@@ -50,6 +51,26 @@ RowProfiles row_profiles(const FluidGrid& g, const std::vector<double>* pressure
         ++n;
       }
       r.grad_ratio[iy] = n ? -sum / static_cast<double>(n) / grad_sigma0 : 0.0;
+    }
+  }
+  if (pressure && !pressure->empty()) {
+    std::vector<double> div;
+    g.divergence(div);
+    for (std::size_t iy = 0; iy < ny; ++iy) {
+      double s1 = 0, s2 = 0, d2 = 0, n = 0;
+      for (std::size_t ix = 0; ix < nx; ++ix) {
+        const std::size_t c = g.index(ix, iy);
+        if (g.role(c) == CellRole::Clear) continue;
+        s1 += (*pressure)[c];
+        s2 += (*pressure)[c] * (*pressure)[c];
+        d2 += div[c] * div[c];
+        ++n;
+      }
+      if (n > 0) {
+        const double mean = s1 / n;
+        r.p_sd[iy] = std::sqrt(std::max(0.0, s2 / n - mean * mean));
+        r.div_rms[iy] = std::sqrt(d2 / n);
+      }
     }
   }
   return r;
@@ -104,6 +125,8 @@ bool WindowedProfiles::add(double t, const RowProfiles& r) {
     sum_.phi[k] += r.phi[k];
     sum_.p[k] += r.p[k];
     sum_.grad_ratio[k] += r.grad_ratio[k];
+    sum_.p_sd[k] += r.p_sd[k];
+    sum_.div_rms[k] += r.div_rms[k] * r.div_rms[k];  // (the window's rms: mean of squares)
     sum_sq_[k] += r.usx[k] * r.usx[k];
   }
   ++count_;
@@ -117,6 +140,8 @@ bool WindowedProfiles::add(double t, const RowProfiles& r) {
     mean_.phi[k] /= n;
     mean_.p[k] /= n;
     mean_.grad_ratio[k] /= n;
+    mean_.p_sd[k] /= n;
+    mean_.div_rms[k] = std::sqrt(mean_.div_rms[k] / n);
     rms_[k] = std::sqrt(sum_sq_[k] / n);
   }
   t_mid_ = sum_t_ / n;

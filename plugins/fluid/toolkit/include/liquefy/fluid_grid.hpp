@@ -34,6 +34,12 @@
 //   for the forces is Linear: (-3 P0 + 4 P1 - P2) / (2 dy), exact for any quadratic (a linear
 //   P' as well as the zero-slope one); Mirror: the legacy ghost P(-1) = P(0), (P1 - P0) / 2dy,
 //   which halves a linear P'.
+// The wall's grains (WallVelocity): glued to the wall, half inside the fluid, they count in phi
+//   with half their volume. Include: their velocity (the drive's) enters u_s like any grain's
+//   (the legacy rule); Exclude: u_s is the free grains' volume-weighted mean, since the wall's
+//   rigid translation has no divergence (a cell's blend of the wall's velocity with the bed's,
+//   in proportions that change as the wall's grains slide past the fixed cells, is not a
+//   strain of the solid). docs/model.md, section 4.
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -51,6 +57,7 @@ namespace liquefy {
 
 enum class SurfaceRule : std::uint8_t { CellAverage = 0, Bed = 1 };
 enum class WallRule : std::uint8_t { Mirror = 0, Linear = 1 };
+enum class WallVelocity : std::uint8_t { Include = 0, Exclude = 1 };
 // The role of a cell in the pressure problem.
 enum class CellRole : std::uint8_t { Bulk = 0, Top = 1, Clear = 2 };
 
@@ -92,6 +99,9 @@ class FluidGrid {
   void set_rules(SurfaceRule surface, WallRule wall);
   SurfaceRule surface_rule() const { return surface_rule_; }
   WallRule wall_rule() const { return wall_; }
+  // Whether the wall's grains' velocity enters u_s (default Include: the legacy deposit).
+  void set_wall_velocity(WallVelocity m) { wall_velocity_ = m; }
+  WallVelocity wall_velocity() const { return wall_velocity_; }
 
   // Grain fields onto the grid: phi, u_s (x, y) and mean r^2 per cell; grains above the level
   // are ignored. Keeps each grain's weights for apply_forces(). With SurfaceRule::Bed, then
@@ -168,7 +178,9 @@ class FluidGrid {
   double kx_ = 0, ky_ = 0;  // the deposit kernel's half-widths (max(spacing, 2 d_mean))
   SurfaceRule surface_rule_ = SurfaceRule::CellAverage;
   WallRule wall_ = WallRule::Linear;
+  WallVelocity wall_velocity_ = WallVelocity::Include;
   std::vector<double> phi_, usx_, usy_, r2_, vol_;
+  std::vector<double> vol_moving_;  // deposit()'s scratch (Exclude): the free grains' volume per cell
   // the surface (per column) and the cells' roles
   std::vector<double> surface_h_, top_dist_, phi_model_;
   std::vector<std::size_t> top_row_;
@@ -183,7 +195,7 @@ class FluidGrid {
   template <class A, class S>
   static void fields(A& a, S& g) {
     a(g.nx_, g.ny_, g.width_, g.level_, g.dx_, g.dy_, g.d_mean_, g.kx_, g.ky_, g.phi_, g.usx_, g.usy_, g.r2_, g.vol_,
-      g.surface_rule_, g.wall_, g.surface_h_, g.top_dist_, g.phi_model_, g.top_row_, g.role_,
+      g.surface_rule_, g.wall_, g.wall_velocity_, g.surface_h_, g.top_dist_, g.phi_model_, g.top_row_, g.role_,
       g.phi_bed_);
   }
   friend void state_fields(StateOut& a, const FluidGrid& g) { fields(a, g); }

@@ -82,6 +82,7 @@ class GridFluid : public FluidModel, public FluidFields {
   double phi_c_;
   SurfaceRule surface_rule_;
   WallRule wall_rule_;
+  WallVelocity wall_velocity_;
   const PermeabilityLaw* perm_ = nullptr;
   std::vector<double> kappa_, div_, gx_, gy_, buoy_;
   // The check's dimensionless numbers, kept for summary.json (check runs before every run)

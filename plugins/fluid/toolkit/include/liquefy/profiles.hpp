@@ -21,10 +21,17 @@ namespace liquefy {
 
 struct RowProfiles {
   std::vector<double> y, usx, usy, phi, p, grad_ratio;
+  // across the row's bed cells: the standard deviation of P' about the row's mean [Pa] and the
+  // root mean square of the compaction source div u_s [1/s] (grid-scale noise: issue 28, item 5)
+  std::vector<double> p_sd, div_rms;
   std::size_t rows() const { return y.size(); }
   void resize(std::size_t n);  // all fields to n zeros
-  friend void state_fields(StateOut& a, const RowProfiles& r) { a(r.y, r.usx, r.usy, r.phi, r.p, r.grad_ratio); }
-  friend void state_fields(StateIn& a, RowProfiles& r) { a(r.y, r.usx, r.usy, r.phi, r.p, r.grad_ratio); }
+  friend void state_fields(StateOut& a, const RowProfiles& r) {
+    a(r.y, r.usx, r.usy, r.phi, r.p, r.grad_ratio, r.p_sd, r.div_rms);
+  }
+  friend void state_fields(StateIn& a, RowProfiles& r) {
+    a(r.y, r.usx, r.usy, r.phi, r.p, r.grad_ratio, r.p_sd, r.div_rms);
+  }
 };
 
 // The profiles of a grid whose deposit() is current; `pressure` may be null (HPP).
