@@ -18,6 +18,7 @@ kappa(phi0) = 7e-11 m^2 at phi0 0.45. The layer's <phi> falls at 2e-4 1/s inside
   check-settling-rows.py SOURCE_DIR WORK_DIR
 """
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -135,7 +136,44 @@ for d, needle in cases:
     p = subprocess.run([tool, d], capture_output=True, text=True)
     if p.returncode == 0 or needle not in p.stderr:
         errors.append(f"{os.path.basename(d)}: expected exit 1 with '{needle}', got {p.returncode}: {p.stderr}{p.stdout[:200]}")
+# the grid-scale noise and the cyclic dilatancy: a copy with profiles.csv's P_sd (row k: 100 + 10 k
+# Pa) and div_rms (0.02 1/s in every sample) and a drive of 4 Hz, <phi> oscillating by 1e-4 at
+# 4 Hz and 2e-5 at 8 Hz about its trend, phi_sub by 3e-5 at 8 Hz only (its 4 Hz part: round-off,
+# not checked); sigma0 at the base from
+# grad_sigma0 9000 Pa/m and height0 0.14 m (1260 Pa: the bottom row's 100 Pa is 0.079 of it)
+noisy = broken("noise", lambda d: None)
+with open(os.path.join(noisy, "profiles.csv"), "w") as f:
+    f.write("t,y,usx,usy,phi,P,grad_ratio,usx_rms,P_sd,div_rms\n")
+    for i in range(301):
+        t = 0.01 * i - 5e-9
+        for k, (y, sp, g, ph) in enumerate(zip(ys, speed, grad, phis)):
+            usy = -sp * U if inside(t) else 0.0
+            f.write(f"{t!r},{y!r},0,{usy!r},{ph!r},{9000 * (0.15 - y)!r},{g if inside(t) else 0.0!r},0,"
+                    f"{100 + 10 * k!r},0.02\n")
+W = 2 * 3.141592653589793 * 4
+with open(os.path.join(noisy, "compaction.csv"), "w") as f:
+    f.write("t,phi,height,phi_sub\n")
+    for i in range(3001):
+        t = 0.001 * i
+        f.write(f"{t!r},{0.45 - 2e-4 * t + 1e-4 * math.sin(W * t) + 2e-5 * math.cos(2 * W * t)!r},"
+                f"0.28,{0.44 + 3e-5 * math.sin(2 * W * t)!r}\n")
+with open(os.path.join(noisy, "summary.json"), "w") as f:
+    json.dump({"drive": {"frequency_hz": 4.0},
+               "front": {"phi0": 0.45, "kappa0_m2": 7e-11, "grad_sigma0_pa_per_m": 9000, "height0_m": 0.14,
+                         "predicted": {"u_sy_m_per_s": U, "compaction_rate_per_s": -1e-4}}}, f)
+p = subprocess.run([tool, noisy], capture_output=True, text=True)
+amp = lambda a, m, ph: f"{m * W * a / (1 - ph):.3g}"  # noqa: E731
+for w in ("| 0.010 | -0.1000 | 1.00 | 0.4400 | +1.00 | " + f"{d_low:+.4f} | 100 | 0.02 |",
+          "the bottom row's P′ across x 100 Pa (s.d., 0.079 of σ0 at the base), its rms ∇·u_s 0.02 1/s; "
+          "the rows below the top two: P′ s.d. 120 Pa, rms ∇·u_s 0.02 1/s on average",
+          f"oscillates about its trend by ±1.00e-04 at the drive's frequency and ±2.00e-05 at twice it: "
+          f"(dφ/dt)/(1 − φ), a mean ∇·u_s, of ±{amp(1e-4, 1, 0.45 - 2e-4 * 1.5)} and ±{amp(2e-5, 2, 0.45 - 2e-4 * 1.5)} 1/s",
+          "The sublayer's φ (below the surface rows) oscillates about its trend by ±",
+          f"and ±3.00e-05 at twice it: (dφ/dt)/(1 − φ), a mean ∇·u_s, of ±", f" and ±{amp(3e-5, 2, 0.44)} 1/s"):
+    if w not in p.stdout:
+        errors.append(f"noise and cyclic dilatancy: expected '{w}' in:\n{p.stdout}{p.stderr}")
 if errors:
     print("\n".join(errors))
     sys.exit(1)
-print(f"settling-rows: {len(wants)} figures as constructed; --window, --out and {4 + len(cases)} refusals as expected")
+print(f"settling-rows: {len(wants)} figures as constructed; --window, --out and {4 + len(cases)} refusals as expected; "
+      "the noise and the cyclic dilatancy")
