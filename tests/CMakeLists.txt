@@ -65,7 +65,8 @@ set_tests_properties(matrix_cli matrix_slurm matrix_verify-restitution-linear ma
                      matrix_verify-terzaghi matrix_stability-explicit-dpp matrix_stability-verlet
                      matrix_accuracy-restitution matrix_smoke PROPERTIES LABELS matrix)
 # The paper's matrices are valid as shipped: every cell resolved and checked as `check` does.
-foreach(m paper-fig3 paper-fig3-replicas paper-fig4 speed-accuracy packing-protocol)
+foreach(m paper-fig3 paper-fig3-replicas paper-fig4 speed-accuracy packing-protocol independence-narrow independence
+          paper-claims paper-claims-long wall-velocity)
   add_test(NAME matrix_${m}_valid
     COMMAND $<TARGET_FILE:liquefy> matrix ${PROJECT_SOURCE_DIR}/scenarios/matrices/${m}.ini --list
             --out ${PROJECT_BINARY_DIR}/matrix-tests/${m}

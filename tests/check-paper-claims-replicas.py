@@ -299,7 +299,7 @@ def with_status(folder, copy, name, status):
         json.dump(m, f)
 
 
-# a claims cell still running: every claim that needs it pending, naming it (by its packing's label)
+# a claims cell still running: every claim that needs it pending, naming its group and how many of its packings completed
 part = os.path.join(work, "claims-running")
 with_status(C, part, "fast-k6.1e-11-G0.25-A0.0431cm-s777", "running")
 rows, out = claims("--fig3", F3, "--claims", part, "--long", L)
@@ -307,8 +307,8 @@ need = [EQ21, SAME, LIN, SPEED, COLL, COLL_A, EQ4, SC]
 expect("a claims cell running", rows, pending=need)
 for prefix in need:
     for claim in rows_like(rows, prefix):
-        if "κ0 6.1e-11 Γ 0.25 A 0.0431cm s777 fast (running)" not in rows[claim]:
-            errors.append(f"a claims cell running: '{claim}' is '{rows[claim]}', expected it to name the cell")
+        if "κ0 6.1e-11 Γ 0.25 A 0.0431cm fast (2/3 packings)" not in rows[claim]:
+            errors.append(f"a claims cell running: '{claim}' is '{rows[claim]}', expected it to name the group")
 if not rows.get(SC, "").startswith("pending") or "fast: pending" not in out or "| 2/3 |" not in out:
     errors.append("a claims cell running: the exponent should be pending, the presets pending, the group 2/3")
 # a 10 s cell running: the claims that read the 10 s runs pending
