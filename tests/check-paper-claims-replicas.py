@@ -7,7 +7,7 @@ Fig. 3 folder: the HPP cells only count (Gamma 0.05 .. 0.3 x A, 0.1 % below Gamm
 from it, the rate falling as exp(-t / 1.5 s)): threshold and 'the rate falls' pass. Its DPP cells
 are 'completed' without a summary or series: read, they would crash the tool.
 Claims folder: the cells of scenarios/matrices/paper-claims.ini's `where` (fast: 5 kappa0 x
-Gamma 0.2, 0.25 x A, plus Gamma 0.3 at 6.1e-11; production: 3 cells; faster: 2), each on 3
+Gamma 0.2, 0.25 x A, plus Gamma 0.3 at 6.1e-11; production: 4 cells; faster: 2), each on 3
 packings (replicas s12345, s777, s2026 at 1.03, 0.97, 1.00 of the rate: a 3 % spread). The
 sublayer rate is 1.3e-3 kappa0 / 6.1e-11 1/s (+-1 % from cell to cell), against Eq. 21's
 1.3e-3 kappa0 / 6.1e-11 (ratio_self = rate / Eq. 21); phi_sub linear in t; u_front 0.96 of Eq. 25
@@ -28,8 +28,9 @@ Then one folder per break, each failing its own claim(s) and leaving every other
   collapse    kappa0 1.5e-11 Gamma 0.2 rates 1.5x (its own Eq. 21 too) -> collapse across Gamma
   collapse_a  kappa0 1.5e-11 A 0.431cm rates 1.5x against the same Eq. 21 -> collapse across A, Eq. 21 per kappa0
   exponent    rates as kappa0^0.5                    -> the exponent, Eq. 21 per kappa0
-  preset      fast's bulk rate at kappa0 3.1e-12 1.15x (5 spreads) -> that presets row '**no**', 14 of 15
-A claims cell running (no summary) makes its claims pending, naming it; a 10 s cell running makes
+  preset      fast's bulk rate at kappa0 3.1e-12 1.15x (5 spreads) -> that presets row '**no**', 19 of 20
+  erupt       kappa0 6.1e-12's s777 layer rising 0.2 m/s from 1 s -> the Fig. 4 rows, naming the eruption
+A claims cell running (no summary) makes its claims pending, naming its group; a 10 s cell running makes
 the 10 s claims pending; no --long: the 10 s rows 'pending: no --long folder'; --long without
 --claims and --claims with --fig4 are refused; --out writes the table; --insert / --check round trip.
 
@@ -51,7 +52,7 @@ AS = [(0.000431, "0.0431cm"), (0.00431, "0.431cm")]
 PACKS = [("s12345", "../data/paper-packing-f0.4.txt", 1.03), ("s777", "../data/paper-packing-f0.4-s777.txt", 0.97),
          ("s2026", "../data/paper-packing-f0.4-s2026.txt", 1.0)]
 PRESETS = {"production": 0.99, "fast": 1.0, "faster": 1.01}
-HEAD = ["t", "phi", "dphi_rel", "phi_sub"]
+HEAD = ["t", "phi", "dphi_rel", "phi_sub", "height"]
 
 
 def axis(name, key, values, labels, replica=False):
@@ -125,21 +126,22 @@ def summary(rate, eq21, up, u, dur, bulk=1.0, **kw):
             "performance": {"init_wall_s": 0.5, "run_wall_s": 119.5}, "liquefy": {"commit": "abcdef123456"}}
 
 
-def series(rate, dur, flat=99.0, kink=None):
-    """phi_sub = phi0 - rate t until flat; kink (t0, factor): the rate times factor after t0."""
+def series(rate, dur, flat=99.0, kink=None, erupt=False):
+    """phi_sub = phi0 - rate t until flat; kink (t0, factor): the rate times factor after t0;
+    the height 0.28 m, or (erupt) rising at 0.2 m/s from 1 s (past 1 cm in the sample at 1.10 s)."""
     rows = []
     for i in range(int(round(dur / 0.05)) + 1):
         t = 0.05 * i
         te = min(t, flat)
         s = PHI0 - rate * te - ((kink[1] - 1) * rate * max(0.0, te - kink[0]) if kink else 0.0)
         phi = PHI0 - 0.8 * rate * te
-        rows.append((t, phi, (phi - PHI0) / PHI0, s))
+        rows.append((t, phi, (phi - PHI0) / PHI0, s, 0.28 + (0.2 * max(0.0, t - 1.0) if erupt else 0.0)))
     return rows
 
 
 def exists(preset, k, g, a):  # paper-claims.ini's where
-    return (k == K0 or g <= 0.25) and (preset == "fast" or (
-        g == 0.25 and (k == K0 or (preset == "production" and k == 3.1e-12 and a == 0.000431))))
+    return (k == K0 or g <= 0.25) and (preset == "fast" or (g == 0.25 and k == K0) or (
+        preset == "production" and a == 0.000431 and ((k == 3.1e-12 and g == 0.25) or (k == 1.5e-11 and g == 0.2))))
 
 
 def claims_matrix(folder, brk=""):
@@ -167,7 +169,8 @@ def claims_matrix(folder, brk=""):
                         kink = (1.75, 2.0) if brk == "linear" and k == K0 and g == 0.2 and al == "0.0431cm" else None
                         cells.append((f"{preset}-k{k}-G{g}-A{al}-{pl}", {"pack": path, "preset": preset, "kappa": k,
                                                                          "gamma": g, "A": a},
-                                      summary(rate, eq21, UP * k / K0, u, 3.0, bulk), series(rate, 3.0, kink=kink),
+                                      summary(rate, eq21, UP * k / K0, u, 3.0, bulk),
+                                      series(rate, 3.0, kink=kink, erupt=brk == "erupt" and k == 6.1e-12 and pl == "s777"),
                                       "completed"))
     write_matrix(folder, "synthetic claims", [
         axis("pack", "initializer.file", [p for _, p, _ in PACKS], [x for x, _, _ in PACKS], True),
@@ -239,7 +242,8 @@ COLL, COLL_A = "Fig. 4: one κ0's curves collapse (across Γ", "Fig. 4: one κ0'
 EQ4, SC = "Fig. 4: the rate at each κ0 is Eq. 21's", "Fig. 4: the rate scales with κ0"
 BREAKS = {"hpp_linear": ["HPP: the rate falls"], "eq21": [EQ21, EQ4], "same": [SAME], "linear": [LIN],
           "long_kink": [LIN], "band": [SPEED], "crossing": [CROSS], "episode": [EPI], "profile": [PROF],
-          "collapse": [COLL], "collapse_a": [COLL_A, EQ4], "exponent": [SC, EQ4], "preset": []}
+          "collapse": [COLL], "collapse_a": [COLL_A, EQ4], "exponent": [SC, EQ4], "preset": [],
+          "erupt": [COLL, COLL_A, EQ4, SC]}
 
 shutil.rmtree(work, ignore_errors=True)
 errors = []
@@ -254,8 +258,8 @@ expect("good data", good)
 for want in ["Γ 0.25 A 0.0431cm: 1.30e-03 ± 3.90e-05 1/s, 1.00 ± 0.03 (nominal 1.10 ± 0.03)",  # Eq. 21, Fig. 3
              "Γ 0.25 A 0.0431cm: 5.00 ± 0.15 s (3 of 3 cross; 1.00)", "A 0.431cm: exponent 1.00 over 5 κ0",
              "Γ 0.25 A 0.0431cm, 10 s: 1.00 ± 0.00", "Γ 0.25 A 0.0431cm s777: 0.07 m: 4.04 / 4.04 s",
-             "13 of 13 claims pass", "claims: 81/81; 10 s runs: 3/3",
-             "fast: 15 of 15 figures within the packings' spread; faster: 10 of 10 figures within the packings' spread.",
+             "13 of 13 claims pass", "claims: 84/84; 10 s runs: 3/3",
+             "fast: 20 of 20 figures within the packings' spread; faster: 10 of 10 figures within the packings' spread.",
              "| κ0 3.1e-12 Γ 0.25 A 0.0431cm | sublayer rate | 6.54e-05 ± 1.96e-06 | fast: 6.61e-05 ± 1.98e-06 | +1.0% | 3.0% | yes |",
              "| fast κ0 6.1e-11 Γ 0.25 A 0.0431cm, 10 s | 3/3 | 1.30e-03 ± 3.90e-05 |",
              "| fast κ0 3.1e-12 Γ 0.2 A 0.431cm | 3/3 |", "| HPP Γ 0.15 A 0.431cm |"]:
@@ -281,8 +285,10 @@ for brk, fails in BREAKS.items():
         others = [x for x in out.splitlines() if x.startswith("| κ0 ") and x.endswith("| **no** |")]
         if len(row) != 1 or not row[0].endswith("| **no** |") or others != row:
             errors.append(f"preset: the bulk rate at κ0 3.1e-12 should be the one '**no**': {others}")
-        if "fast: 14 of 15 figures within the packings' spread" not in out:
-            errors.append("preset: the presets' heading does not say 14 of 15")
+        if "fast: 19 of 20 figures within the packings' spread" not in out:
+            errors.append("preset: the presets' heading does not say 19 of 20")
+    if brk == "erupt" and "κ0 6.1e-12 A 0.0431cm: the layer erupts in Γ 0.2 (s777: +0.40 m from 1.10 s)" not in out:
+        errors.append("erupt: the Fig. 4 rows do not name the eruption (packing, rise, onset)")
 
 
 def with_status(folder, copy, name, status):
