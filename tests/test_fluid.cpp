@@ -404,6 +404,13 @@ TEST_CASE("check prints the fluid's derived figures and warns where models break
   // the advice: dpp where drained would serve, and where it would not
   CHECK_THAT(check_output(f, {"fluid.plugin=dpp"}), Contains("advice        drained would serve at this De"));
   CHECK_THAT(check_output(f, {"fluid.plugin=dpp", "fluid.beta=4.5e-7"}), Contains("advice        dpp is needed at this De"));
+  // the bed surface rule where it was measured unstable (issue 28: kappa(phi0) <= 3.6e-11 m^2 on
+  // the paper layer), not where it was measured valid, nor under the legacy rule
+  CHECK_THAT(check_output(f, {"permeability.kappa0=3e-11", "fluid.every=1"}),
+             Contains("WARNING       surface = bed at kappa(phi0)") && Contains("docs/model.md, section 3"));
+  CHECK_THAT(check_output(f, {"permeability.kappa0=3e-11", "fluid.every=1", "fluid.surface=cell-average"}),
+             !Contains("surface = bed at kappa"));
+  CHECK_THAT(check_output(f, {"permeability.kappa0=3e-10"}), !Contains("surface = bed at kappa"));
   // a coupling interval beyond the grains' Darcy relaxation time is refused
   CHECK_THROWS_WITH(check_output(f, {"fluid.every=2000"}),
                     Contains("exceeds the grains' Darcy relaxation time") &&

@@ -248,6 +248,14 @@ std::string GridFluid::check_report(const FluidCheckInput& in) const {
     << "would need <= 0.25; CVODE's BDF is implicit)\n";
   o << "  coupling      every " << in.every << " steps = " << dtc << " s; Darcy relaxation "
     << "time of a grain " << tau << " s\n";
+  // Measured (issue 28, docs/model.md section 3): on the paper layer the bed rule compacts at
+  // kappa(phi0) = 7.1e-11 m^2 and dilates or erupts at 3.6e-11 m^2 and below, at the paper's
+  // settings and the fast preset alike, while cell-average does not.
+  constexpr double kBedMeasuredUnstable = 3.6e-11, kBedMeasuredStable = 7.1e-11;
+  if (grains && surface_rule_ == SurfaceRule::Bed && k0 < 0.5 * (kBedMeasuredUnstable + kBedMeasuredStable))
+    o << "  WARNING       surface = bed at kappa(phi0) = " << k0 << " m^2: measured unstable on the paper "
+      << "layer at " << kBedMeasuredUnstable << " m^2 and below (the surface dilates or erupts; valid at "
+      << kBedMeasuredStable << "); docs/model.md, section 3. surface = cell-average runs stably here\n";
   if (grains && dtc > tau && allow_unstable_) {
     o << "  WARNING       coupling interval " << dtc << " s exceeds the grains' Darcy relaxation time "
       << tau << " s: unstable, run anyway (allow_unstable = true)\n";
