@@ -106,6 +106,20 @@ TEST_CASE("row profiles: volume-weighted velocities, porosity, exact gradient ra
   for (std::size_t k = 2; k + 2 < r.rows(); ++k) CHECK(r.usy[k] == Approx(-0.01 * g.yc(k)).epsilon(0.05));
   // interior rows of a square lattice: 1 - (pi/6) (grain volume per d^3)
   CHECK(r.phi[5] == Approx(1 - M_PI / 6).epsilon(1e-9));
+  // the grid-scale noise, asked for: P' = G (0.28 - y) + a cos(2 pi x / width) has the
+  // standard deviation a / sqrt 2 across every row (round-off); the source div u_s = du_y/dy =
+  // -0.01 1/s away from the wall and the top row (the lattice's deposit: 5 %, as u_s,y above);
+  // not asked for, both stay zero
+  std::vector<double> pw = p;
+  const double a = 300;
+  for (std::size_t iy = 0; iy < g.ny(); ++iy)
+    for (std::size_t ix = 0; ix < g.nx(); ++ix)
+      pw[g.index(ix, iy)] += a * std::cos(2 * M_PI * (static_cast<double>(ix) + 0.5) / static_cast<double>(g.nx()));
+  const RowProfiles rn = row_profiles(g, &pw, gs, true);
+  for (std::size_t k = 0; k < rn.rows(); ++k) CHECK(rn.p_sd[k] == Approx(a / std::sqrt(2.0)).epsilon(1e-9));
+  for (std::size_t k = 2; k + 2 < rn.rows(); ++k) CHECK(rn.div_rms[k] == Approx(0.01).epsilon(0.05));
+  const RowProfiles rq = row_profiles(g, &pw, gs);
+  for (std::size_t k = 0; k < rq.rows(); ++k) CHECK((rq.p_sd[k] == 0.0 && rq.div_rms[k] == 0.0));
   // without a pressure field the pressure columns are zero
   const RowProfiles q = row_profiles(g, nullptr, gs);
   for (std::size_t k = 0; k < q.rows(); ++k) CHECK(q.grad_ratio[k] == 0.0);

@@ -298,20 +298,39 @@ class Front final : public Diagnostic {
     s.set(c.name + ".measured.initial_rate_per_s", fi.slope);
     s.set(c.name + ".measured.passed_initial_top_m", pass_b0);
     s.set(c.name + ".measured.crossing_time_s", t_cross);
-    s.set(c.name + ".cross_check.u_front_from_usy_m_per_s", fu.slope);
-    s.set(c.name + ".cross_check.u_front_from_usx_m_per_s", fx.slope);
-    s.set(c.name + ".cross_check.fit_samples_usy", static_cast<long long>(fu.n));
-    s.set(c.name + ".cross_check.fit_samples_usx", static_cast<long long>(fx.n));
+    set_cross_check(c.name, s, fu, fx);
+
+    set_episodes(c.name, s, std::min(k_s, ns - 1), ff, u25, u_pass);
+    set_profiles(c.name, s, ff, u25, u_pass);
+  }
+
+  bool checkpoints() const override { return true; }
+  void save_state(StateOut& o) override { fields(o, *this); }
+  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { fields(in, *this); }
+
+ private:
+  // The front from the grains' velocities (u_s,y and u_s,x) beside the pressure's: the fits and
+  // the mean distance between the tracks.
+  void set_cross_check(const std::string& name, Summary& s, const Fit& fu, const Fit& fx) const {
+    s.set(name + ".cross_check.u_front_from_usy_m_per_s", fu.slope);
+    s.set(name + ".cross_check.u_front_from_usx_m_per_s", fx.slope);
+    s.set(name + ".cross_check.fit_samples_usy", static_cast<long long>(fu.n));
+    s.set(name + ".cross_check.fit_samples_usx", static_cast<long long>(fx.n));
     double mad_u = 0, mad_x = 0;
     std::size_t nu = 0, nx = 0;
     for (const auto& q : samples_) {
       if (std::isfinite(q.y_usy)) { mad_u += std::abs(q.y_usy - q.y); ++nu; }
       if (std::isfinite(q.y_usx)) { mad_x += std::abs(q.y_usx - q.y); ++nx; }
     }
-    s.set(c.name + ".cross_check.mean_abs_diff_usy_m", nu ? mad_u / static_cast<double>(nu) : kNaN);
-    s.set(c.name + ".cross_check.mean_abs_diff_usx_m", nx ? mad_x / static_cast<double>(nx) : kNaN);
+    s.set(name + ".cross_check.mean_abs_diff_usy_m", nu ? mad_u / static_cast<double>(nu) : kNaN);
+    s.set(name + ".cross_check.mean_abs_diff_usx_m", nx ? mad_x / static_cast<double>(nx) : kNaN);
+  }
 
-    // ---- pressurisation episodes per row (Fig. 9 arrows) ----
+  // The pressurisation episode of each row (Fig. 9's arrows), within the first sweep (to the
+  // window kend at which the front drained the last row, or the run's end), beside the ends the
+  // fitted front, Eq. 25 and Eq. 25 at the passed porosities give.
+  void set_episodes(const std::string& name, Summary& s, std::size_t kend, const Fit& ff, double u25,
+                    double u_pass) const {
     std::vector<double> ey, es, ee, ep, ep25, epp;
     for (std::size_t k = 0; k < y_rows_.size(); ++k) {
       const double y = y_rows_[k], sig = ref_.sigma0(y);
@@ -324,8 +343,6 @@ class Front final : public Diagnostic {
           ks = n;
           break;
         }
-      // within the first sweep (to the window the front drained the last row, or the run's end)
-      const std::size_t kend = std::min(k_s, ns - 1);
       bool pressurised = false;  // the row's gradient reached the threshold after the start
       for (std::size_t j = ks; j <= kend && !pressurised; ++j)
         pressurised = ratio_rows_[j][k] >= threshold_;
@@ -341,18 +358,21 @@ class Front final : public Diagnostic {
       ep25.push_back(u25 > 0 ? (y - ff.intercept) / u25 : kNaN);
       epp.push_back(u_pass > 0 ? (y - ff.intercept) / u_pass : kNaN);
     }
-    s.set(c.name + ".episodes.y_m", ey);
-    s.set(c.name + ".episodes.start_s", es);
-    s.set(c.name + ".episodes.end_s", ee);
-    s.set(c.name + ".episodes.model_end_fit_s", ep);
-    s.set(c.name + ".episodes.model_end_eq25_s", ep25);
-    s.set(c.name + ".episodes.model_end_passed_s", epp);
+    s.set(name + ".episodes.y_m", ey);
+    s.set(name + ".episodes.start_s", es);
+    s.set(name + ".episodes.end_s", ee);
+    s.set(name + ".episodes.model_end_fit_s", ep);
+    s.set(name + ".episodes.model_end_eq25_s", ep25);
+    s.set(name + ".episodes.model_end_passed_s", epp);
+  }
 
-    // ---- P'(y) at requested times beside Eq. 27 (Fig. 11) ----
+  // P'(y) at the requested times beside Eq. 27 (Fig. 11), the front from the fit, Eq. 25 and
+  // Eq. 25 at the passed porosities.
+  void set_profiles(const std::string& name, Summary& s, const Fit& ff, double u25, double u_pass) const {
     std::vector<double> times, sig;
     for (double y : y_rows_) sig.push_back(ref_.sigma0(y));
-    s.set(c.name + ".profiles.y_m", y_rows_);
-    s.set(c.name + ".profiles.sigma0_pa", sig);
+    s.set(name + ".profiles.y_m", y_rows_);
+    s.set(name + ".profiles.sigma0_pa", sig);
     int idx = 0;
     std::vector<double> skipped;
     for (double t : profile_times_) {
@@ -370,7 +390,7 @@ class Front final : public Diagnostic {
         for (double y : y_rows_) p.push_back(ref_.sigma0(std::max(y, yf)));
         return p;
       };
-      const std::string key = c.name + ".profiles.t" + std::to_string(idx++);
+      const std::string key = name + ".profiles.t" + std::to_string(idx++);
       s.set(key + ".time_s", t);
       s.set(key + ".window_centre_s", tw);
       s.set(key + ".measured_pa", p_rows_[best]);
@@ -381,15 +401,10 @@ class Front final : public Diagnostic {
                                           ? model(u_pass) : std::vector<double>{});
       times.push_back(t);
     }
-    s.set(c.name + ".profiles.times_s", times);
-    s.set(c.name + ".profiles.skipped_times_s", skipped);
+    s.set(name + ".profiles.times_s", times);
+    s.set(name + ".profiles.skipped_times_s", skipped);
   }
 
-  bool checkpoints() const override { return true; }
-  void save_state(StateOut& o) override { fields(o, *this); }
-  void resume(const DiagnosticContext&, TimeSeries&, StateIn& in) override { fields(in, *this); }
-
- private:
   // Eq. 25's band: phi_c uncertain by phi_c_uncertainty (the paper's +-9.5e-4 on phi0 - phi_c ~
   // 0.005: +-19 %) about phi0, pc (the passed porosities where measured, else the layer's); and
   // the tracker's threshold 0.3 / `threshold` / 0.7 as a range of the fitted speed.

@@ -4,10 +4,10 @@
 // fluid) the diagnostic deposits the grains on a grid of its own, `spacing` apart, up to the
 // fluid level (or the layer's top plus two diameters).
 // Rows of profiles.csv: t, y, usx, usy, phi, P, grad_ratio, usx_rms, P_sd, div_rms: one per
-// grid row and output time; with cycles = k (or window > 0) each output is the mean over k shaking periods
-// and t is the window's centre (usx_rms: root mean square of usx over the window; P_sd: the
-// standard deviation of P' across the row's bed cells, the window's mean; div_rms: the rms of
-// div u_s over the row's bed cells and the window).
+// grid row and output time; with cycles = k (or window > 0) each output is the mean over k
+// shaking periods and t is the window's centre (usx_rms: root mean square of usx over the
+// window; P_sd: the standard deviation of P' across the row's bed cells, the window's mean;
+// div_rms: the rms of div u_s over the row's bed cells and the window).
 // Parameters: cycles, window [s], spacing [m], column_width [m].
 #include <cmath>
 #include <optional>
@@ -75,7 +75,7 @@ class Profiles final : public Diagnostic {
       g = fields_of(c.fluid)->grid();
       p = &fields_of(c.fluid)->pressure();
     }
-    if (!avg_.add(c.world.time, row_profiles(*g, p, ref_.grad_sigma0))) return;
+    if (!avg_.add(c.world.time, row_profiles(*g, p, ref_.grad_sigma0, true))) return;
     const RowProfiles& m = avg_.mean();
     for (std::size_t k = 0; k < m.rows(); ++k)
       out.row(avg_.t_mid(), {m.y[k], m.usx[k], m.usy[k], m.phi[k], m.p[k], m.grad_ratio[k],

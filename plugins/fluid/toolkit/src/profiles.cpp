@@ -14,7 +14,7 @@ void RowProfiles::resize(std::size_t n) {
 }
 
 RowProfiles row_profiles(const FluidGrid& g, const std::vector<double>* pressure,
-                         double grad_sigma0) {
+                         double grad_sigma0, bool noise) {
   RowProfiles r;
   const std::size_t nx = g.nx(), ny = g.ny();
   r.resize(ny);
@@ -53,7 +53,7 @@ RowProfiles row_profiles(const FluidGrid& g, const std::vector<double>* pressure
       r.grad_ratio[iy] = n ? -sum / static_cast<double>(n) / grad_sigma0 : 0.0;
     }
   }
-  if (pressure && !pressure->empty()) {
+  if (noise && pressure && !pressure->empty()) {
     std::vector<double> div;
     g.divergence(div);
     for (std::size_t iy = 0; iy < ny; ++iy) {

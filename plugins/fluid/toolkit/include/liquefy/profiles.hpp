@@ -22,7 +22,8 @@ namespace liquefy {
 struct RowProfiles {
   std::vector<double> y, usx, usy, phi, p, grad_ratio;
   // across the row's bed cells: the standard deviation of P' about the row's mean [Pa] and the
-  // root mean square of the compaction source div u_s [1/s] (grid-scale noise: issue 28, item 5)
+  // root mean square of the compaction source div u_s [1/s] (grid-scale noise: issue 28, item 5;
+  // row_profiles(..., noise = true))
   std::vector<double> p_sd, div_rms;
   std::size_t rows() const { return y.size(); }
   void resize(std::size_t n);  // all fields to n zeros
@@ -34,9 +35,11 @@ struct RowProfiles {
   }
 };
 
-// The profiles of a grid whose deposit() is current; `pressure` may be null (HPP).
+// The profiles of a grid whose deposit() is current; `pressure` may be null (HPP). noise: also
+// p_sd and div_rms (the profiles diagnostic's; left zero otherwise, as the front and probes
+// diagnostics sample every coupling step and read neither).
 RowProfiles row_profiles(const FluidGrid& g, const std::vector<double>* pressure,
-                         double grad_sigma0);
+                         double grad_sigma0, bool noise = false);
 
 // The reference state of the theory (paper Sec. V): measured at the start of the run.
 struct LayerReference {
